@@ -1,0 +1,596 @@
+"""One parameter schema for the nodes and for ``zmp_analysis``.
+
+Every parameter a user can set lives in :data:`SCHEMA`: its ROS name (dots are YAML nesting),
+default, description, the nodes that read it, and the rule its value must obey. The nodes declare
+their parameters from it; ``zmp_analysis --params FILE`` reads the same ROS 2 parameter YAML
+(``<node>: ros__parameters:``) through :func:`load_parameter_file`. Invalid values raise
+:class:`ParameterError`, whose message is one line naming the parameter, the value and the rule.
+
+Units are SI (REP 103): kg, m, s, rad, rad/s, rad/s^2, Hz.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Iterable, Mapping
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+__all__ = [
+    "SCHEMA",
+    "SCHEMA_BY_NAME",
+    "ControllerConfig",
+    "LqWeights",
+    "ParamSpec",
+    "ParameterError",
+    "PlantConfig",
+    "RobotParameters",
+    "SetpointConfig",
+    "load_parameter_file",
+    "parse_weight_matrix",
+    "specs_for",
+]
+
+
+class ParameterError(ValueError):
+    """A parameter value broke its rule. ``str()`` is one line: name, value and rule."""
+
+    def __init__(self, name: str, value: Any, rule: str) -> None:
+        self.name = name
+        self.value = value
+        self.rule = rule
+        super().__init__(f"parameter '{name}' = {_show(value)}: {rule}")
+
+
+def _show(value: Any) -> str:
+    if isinstance(value, np.ndarray):
+        value = value.tolist()
+    text = repr(value)
+    return text if len(text) <= 120 else text[:117] + "..."
+
+
+def _finite(name: str, value: Any) -> float:
+    try:
+        number = float(value)
+    except (TypeError, ValueError):
+        raise ParameterError(name, value, "must be a number") from None
+    if isinstance(value, bool) or not math.isfinite(number):
+        raise ParameterError(name, value, "must be a finite number")
+    return number
+
+
+def _positive(name: str, value: Any, what: str = "") -> float:
+    number = _finite(name, value)
+    if number <= 0.0:
+        raise ParameterError(name, value, f"must be > 0{what}")
+    return number
+
+
+def _non_negative(name: str, value: Any, what: str = "") -> float:
+    number = _finite(name, value)
+    if number < 0.0:
+        raise ParameterError(name, value, f"must be >= 0{what}")
+    return number
+
+
+def _finite_vector(name: str, value: Any, length: int | None = None) -> np.ndarray:
+    try:
+        array = np.asarray(value, dtype=float)
+    except (TypeError, ValueError):
+        raise ParameterError(name, value, "must be a list of numbers") from None
+    if array.ndim != 1:
+        raise ParameterError(name, value, "must be a flat list of numbers")
+    if length is not None and array.size != length:
+        raise ParameterError(name, value, f"must have {length} elements, got {array.size}")
+    if not np.all(np.isfinite(array)):
+        raise ParameterError(name, value, "every element must be finite")
+    return array
+
+
+# --------------------------------------------------------------------------------------------
+# Robot and weights
+
+
+@dataclass(frozen=True)
+class RobotParameters:
+    """Two-mass inverted pendulum (paper Fig. 6): point masses at the link tips.
+
+    m1, m2: lower- and upper-body masses [kg]; l1: ankle to m1 [m]; l2: m1 to m2 [m]
+    (l2 = 0 collapses the model to the one-mass pendulum); g: gravity [m/s^2].
+    The defaults are the paper's (Sec. 4.3).
+    """
+
+    m1: float = 30.0
+    m2: float = 40.0
+    l1: float = 1.0
+    l2: float = 0.5
+    g: float = 9.81
+
+    def __post_init__(self) -> None:
+        for name, unit in (("m1", " (a mass in kg)"), ("m2", " (a mass in kg)"),
+                           ("l1", " (a length in m)"), ("g", " (gravity in m/s^2)")):
+            object.__setattr__(self, name, _positive(f"robot.{name}", getattr(self, name), unit))
+        object.__setattr__(self, "l2", _non_negative("robot.l2", self.l2, " (a length in m)"))
+
+    @property
+    def total_mass(self) -> float:
+        return self.m1 + self.m2
+
+
+def parse_weight_matrix(name: str, value: Any, size: int, *, positive_definite: bool = False
+                        ) -> np.ndarray:
+    """A weight from a flat list: ``size`` diagonal entries or ``size*size`` row-major entries.
+
+    The result is symmetric and positive semidefinite (definite if asked), else ParameterError.
+    """
+    array = np.asarray(value, dtype=float) if not isinstance(value, np.ndarray) else value
+    try:
+        array = np.array(array, dtype=float)
+    except (TypeError, ValueError):
+        raise ParameterError(name, value, "must be a list of numbers") from None
+    if array.ndim == 2:
+        if array.shape != (size, size):
+            raise ParameterError(name, value, f"must be {size}x{size}, got {array.shape[0]}x"
+                                              f"{array.shape[1]}")
+        matrix = array
+    elif array.ndim == 1 and array.size == size:
+        matrix = np.diag(array)
+    elif array.ndim == 1 and array.size == size * size:
+        matrix = array.reshape(size, size)
+    else:
+        raise ParameterError(name, value, f"must have {size} (diagonal) or {size * size} "
+                                          f"(row-major {size}x{size}) elements, got {array.size}")
+    if not np.all(np.isfinite(matrix)):
+        raise ParameterError(name, value, "every element must be finite")
+    scale = max(1.0, float(np.max(np.abs(matrix))))
+    if not np.allclose(matrix, matrix.T, rtol=0.0, atol=1e-12 * scale):
+        raise ParameterError(name, value, "must be symmetric")
+    min_eig = float(np.min(np.linalg.eigvalsh(matrix)))
+    if positive_definite and min_eig <= 0.0:
+        raise ParameterError(name, value, f"must be positive definite (smallest eigenvalue "
+                                          f"{min_eig:.3g})")
+    if min_eig < -1e-12 * scale:
+        raise ParameterError(name, value, f"must be positive semidefinite (smallest eigenvalue "
+                                          f"{min_eig:.3g})")
+    matrix.setflags(write=False)
+    return matrix
+
+
+@dataclass(frozen=True)
+class LqWeights:
+    """Weights of the output-weighted LQ cost, eq. (11).
+
+    J = ∫ p W p + xᵀ Q̃ x + uᵀ R̃ u dt, with x = [θ1, θ2, θ̇1, θ̇2, z, v] and u = [θ̈1, θ̈2].
+    ``Q_tilde`` and ``R_tilde`` accept diagonals or full matrices. The defaults are the paper's:
+    W = 1000, Q̃ = diag[1, 1, 0.01, 0.01, 5000, 1], R̃ = diag[1, 0.01].
+    """
+
+    W: float = 1000.0
+    Q_tilde: Any = field(default_factory=lambda: [1.0, 1.0, 0.01, 0.01, 5000.0, 1.0])
+    R_tilde: Any = field(default_factory=lambda: [1.0, 0.01])
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "W", _non_negative("weights.W", self.W))
+        q = np.asarray(self.Q_tilde, dtype=float)
+        r = np.asarray(self.R_tilde, dtype=float)
+        n = q.shape[0] if q.ndim == 2 else _side(q.size)
+        m = r.shape[0] if r.ndim == 2 else _side(r.size)
+        object.__setattr__(self, "Q_tilde", parse_weight_matrix("weights.Q_tilde", q, n))
+        object.__setattr__(self, "R_tilde", parse_weight_matrix("weights.R_tilde", r, m))
+
+    def __eq__(self, other: object) -> bool:
+        if not isinstance(other, LqWeights):
+            return NotImplemented
+        return (self.W == other.W and np.array_equal(self.Q_tilde, other.Q_tilde)
+                and np.array_equal(self.R_tilde, other.R_tilde))
+
+    __hash__ = None  # type: ignore[assignment]
+
+
+def _side(size: int) -> int:
+    """Side of a weight given as a flat list: a diagonal unless the size is a perfect square > 1
+    that only a full matrix explains (4 for 2x2, 36 for 6x6, 9 for 3x3)."""
+    root = math.isqrt(size)
+    return root if root * root == size and size in (4, 9, 36) else size
+
+
+# --------------------------------------------------------------------------------------------
+# The schema
+
+CONTROLLER = "controller"
+PLANT = "plant_simulator"
+SETPOINT = "setpoint"
+ANALYSIS = "zmp_analysis"
+
+
+@dataclass(frozen=True)
+class ParamSpec:
+    """One ROS parameter: name, default (fixes the ROS type), description, readers, range."""
+
+    name: str
+    default: Any
+    description: str
+    nodes: frozenset[str]
+    min_value: float | None = None
+    max_value: float | None = None
+    choices: tuple[str, ...] = ()
+    read_only: bool = False
+
+    @property
+    def kind(self) -> str:
+        """ROS type name: bool, integer, double, string, double_array, string_array."""
+        d = self.default
+        if isinstance(d, bool):
+            return "bool"
+        if isinstance(d, int):
+            return "integer"
+        if isinstance(d, float):
+            return "double"
+        if isinstance(d, str):
+            return "string"
+        if isinstance(d, list | tuple) and all(isinstance(x, str) for x in d) and d:
+            return "string_array"
+        return "double_array"
+
+
+def _spec(name: str, default: Any, description: str, nodes: Iterable[str], **kw: Any) -> ParamSpec:
+    return ParamSpec(name, default, description, frozenset(nodes), **kw)
+
+
+_ROBOT = (CONTROLLER, PLANT, ANALYSIS)
+_CTRL = (CONTROLLER, ANALYSIS)
+_ALL = (CONTROLLER, PLANT, SETPOINT, ANALYSIS)
+_DEFAULT_W = LqWeights()
+
+SCHEMA: tuple[ParamSpec, ...] = (
+    # Robot (shared by the controller's model and the plant simulator).
+    _spec("robot.m1", 30.0, "Lower-body point mass m1 [kg]", _ROBOT, min_value=0.0),
+    _spec("robot.m2", 40.0, "Upper-body point mass m2 [kg]", _ROBOT, min_value=0.0),
+    _spec("robot.l1", 1.0, "Ankle to m1, length of the lower link l1 [m]", _ROBOT, min_value=0.0),
+    _spec("robot.l2", 0.5, "m1 to m2, length of the upper link l2 [m]; 0 is the one-mass model",
+          _ROBOT, min_value=0.0),
+    _spec("robot.g", 9.81, "Gravity g [m/s^2]", _ROBOT, min_value=0.0),
+    _spec("allow_l2_zero", False, "Accept robot.l2 = 0 (non-minimum-phase one-mass model: "
+          "undershoot and waterbed limits apply)", _ROBOT),
+    _spec("joint_names", ["ankle_pitch", "waist_pitch"],
+          "Joint names [theta1 (ankle, lower link from vertical), theta2 (waist, upper link "
+          "relative to lower)]", (CONTROLLER, PLANT)),
+    _spec("support_interval", [-0.05, 0.2],
+          "Foot support interval along x [heel, toe] in m, in frame_id", _ALL),
+    _spec("frame_id", "base_footprint", "Frame of the ZMP points (x forward, on the floor)",
+          (PLANT, SETPOINT)),
+    # Controller design.
+    _spec("weights.W", float(_DEFAULT_W.W), "Output weight W on the ZMP p, eq. (11)", _CTRL,
+          min_value=0.0),
+    _spec("weights.Q_tilde", [float(x) for x in np.diag(_DEFAULT_W.Q_tilde)],
+          "State weight Q~ over [theta1, theta2, dtheta1, dtheta2, z, v]: 6 diagonal entries or "
+          "36 row-major", _CTRL),
+    _spec("weights.R_tilde", [float(x) for x in np.diag(_DEFAULT_W.R_tilde)],
+          "Input weight R~ over [ddtheta1, ddtheta2]: 2 diagonal entries or 4 row-major", _CTRL),
+    _spec("control_rate_hz", 500.0, "Control loop rate [Hz]", _CTRL, min_value=0.0),
+    _spec("design", "discrete", "LQ design: 'discrete' (ZOH at control_rate_hz) or 'continuous'",
+          _CTRL, choices=("discrete", "continuous")),
+    # Controller runtime.
+    _spec("acceleration_limits", [10.0, 30.0],
+          "Per-joint |command| limit [ddtheta1, ddtheta2] in rad/s^2", (CONTROLLER, PLANT),
+          min_value=0.0),
+    _spec("state_timeout", 0.1, "Joint state or measured ZMP older than this [s] -> safe mode",
+          (CONTROLLER,), min_value=0.0),
+    _spec("reference_margin", 0.01, "References are clamped to support_interval shrunk by this [m]",
+          (CONTROLLER,), min_value=0.0),
+    _spec("safe_mode_damping", 4.0,
+          "Safe mode command u = -safe_mode_damping * dtheta [1/s] (joints brought to rest)",
+          (CONTROLLER,), min_value=0.0),
+    _spec("loop_mode", "timer", "'timer' (at control_rate_hz) or 'on_state' (each joint state)",
+          (CONTROLLER,), choices=("timer", "on_state")),
+    _spec("diagnostics_rate_hz", 2.0, "Diagnostics publishing rate [Hz]", (CONTROLLER,),
+          min_value=0.0),
+    # Plant simulator.
+    _spec("physics_rate_hz", 1000.0, "Plant integration rate [Hz]", (PLANT,), min_value=0.0),
+    _spec("publish_rate_hz", 1000.0, "joint_states and zmp/measured rate [Hz]", (PLANT,),
+          min_value=0.0),
+    _spec("zmp_model", "nonlinear", "'nonlinear' ZMP of the two point masses or 'linear' (eq. 7)",
+          (PLANT,), choices=("nonlinear", "linear")),
+    _spec("initial_state", [0.0, 0.0, 0.0, 0.0],
+          "Initial [theta1, theta2, dtheta1, dtheta2] [rad, rad/s]", (PLANT,)),
+    _spec("joint_position_limits", [-0.5, 0.5, -1.5, 1.5],
+          "[theta1_min, theta1_max, theta2_min, theta2_max] [rad]", (PLANT,)),
+    _spec("command_timeout", 0.2, "No command for this long [s] -> plant brings joints to rest",
+          (PLANT,), min_value=0.0),
+    _spec("noise.seed", 0, "Seed of the sensor noise generator", (PLANT,)),
+    _spec("noise.joint_position_std", 0.0, "Joint position noise std [rad]", (PLANT,),
+          min_value=0.0),
+    _spec("noise.joint_velocity_std", 0.0, "Joint velocity noise std [rad/s]", (PLANT,),
+          min_value=0.0),
+    _spec("noise.zmp_std", 0.0, "Measured ZMP noise std [m]", (PLANT,), min_value=0.0),
+    # Setpoint publisher.
+    _spec("profile", "constant", "'constant' (value), 'step', 'square' or 'sine'", (SETPOINT,),
+          choices=("constant", "step", "square", "sine")),
+    _spec("value", 0.1, "ZMP reference x for profile 'constant' [m]", (SETPOINT,)),
+    _spec("amplitude", 0.1, "Profile amplitude [m]", (SETPOINT,)),
+    _spec("offset", 0.0, "Profile offset [m]", (SETPOINT,)),
+    _spec("period", 4.0, "Square or sine period [s]", (SETPOINT,), min_value=0.0),
+    _spec("step_time", 1.0, "Time of the step after start [s] for profile 'step'", (SETPOINT,),
+          min_value=0.0),
+    _spec("rate_hz", 20.0, "Setpoint publishing rate [Hz]", (SETPOINT,), min_value=0.0),
+)
+
+SCHEMA_BY_NAME: dict[str, ParamSpec] = {spec.name: spec for spec in SCHEMA}
+
+# Parameters every rclpy node has; never "unknown".
+ROS_BUILTIN_PARAMETERS = frozenset({"use_sim_time", "start_type_description_service"})
+
+
+def specs_for(node: str) -> tuple[ParamSpec, ...]:
+    """The parameters a node (or ``zmp_analysis``) reads."""
+    return tuple(spec for spec in SCHEMA if node in spec.nodes)
+
+
+def _values(node: str, values: Mapping[str, Any]) -> dict[str, Any]:
+    """Defaults of ``node``'s parameters overlaid with ``values``; unknown names are errors."""
+    check_known(values)
+    merged = {spec.name: spec.default for spec in specs_for(node)}
+    merged.update({k: v for k, v in values.items() if k in merged})
+    return merged
+
+
+def check_known(values: Iterable[str] | Mapping[str, Any]) -> None:
+    """ParameterError for the first name that no node of this package knows."""
+    items = values.items() if isinstance(values, Mapping) else ((k, None) for k in values)
+    for name, value in items:
+        if name not in SCHEMA_BY_NAME and name not in ROS_BUILTIN_PARAMETERS:
+            close = [s.name for s in SCHEMA if s.name.split(".")[-1] == name.split(".")[-1]]
+            hint = f" (did you mean '{close[0]}'?)" if close else ""
+            raise ParameterError(name, value, f"unknown parameter{hint}")
+
+
+def _choice(values: Mapping[str, Any], name: str) -> str:
+    value = values[name]
+    spec = SCHEMA_BY_NAME[name]
+    if not isinstance(value, str) or value not in spec.choices:
+        raise ParameterError(name, value, f"must be one of {', '.join(spec.choices)}")
+    return value
+
+
+def _interval(name: str, value: Any) -> tuple[float, float]:
+    low, high = _finite_vector(name, value, 2)
+    if not low < high:
+        raise ParameterError(name, value, "must be [low, high] with low < high")
+    return float(low), float(high)
+
+
+def robot_from(values: Mapping[str, Any]) -> RobotParameters:
+    robot = RobotParameters(*(values[f"robot.{k}"] for k in ("m1", "m2", "l1", "l2", "g")))
+    allow = values.get("allow_l2_zero", False)
+    if not isinstance(allow, bool):
+        raise ParameterError("allow_l2_zero", allow, "must be true or false")
+    if robot.l2 == 0.0 and not allow:
+        raise ParameterError(
+            "robot.l2", robot.l2,
+            "must be > 0: l2 = 0 collapses the model to the one-mass pendulum, whose ZMP has a "
+            "right-half-plane zero (undershoot, waterbed); set allow_l2_zero: true to accept it")
+    return robot
+
+
+def weights_from(values: Mapping[str, Any]) -> LqWeights:
+    return LqWeights(
+        W=values["weights.W"],
+        Q_tilde=parse_weight_matrix("weights.Q_tilde", values["weights.Q_tilde"], 6),
+        R_tilde=parse_weight_matrix("weights.R_tilde", values["weights.R_tilde"], 2),
+    )
+
+
+def _joint_names(values: Mapping[str, Any]) -> tuple[str, str]:
+    names = values["joint_names"]
+    if (not isinstance(names, list | tuple) or len(names) != 2
+            or not all(isinstance(n, str) and n for n in names) or names[0] == names[1]):
+        raise ParameterError("joint_names", names, "must be two distinct non-empty names")
+    return names[0], names[1]
+
+
+def _limits(name: str, value: Any) -> tuple[float, float]:
+    limits = _finite_vector(name, value, 2)
+    if np.any(limits <= 0.0):
+        raise ParameterError(name, value, "every limit must be > 0")
+    return float(limits[0]), float(limits[1])
+
+
+@dataclass(frozen=True)
+class ControllerConfig:
+    """Everything the controller node (and ``zmp_analysis design/simulate``) needs."""
+
+    robot: RobotParameters
+    weights: LqWeights
+    control_rate_hz: float
+    design: str
+    joint_names: tuple[str, str]
+    acceleration_limits: tuple[float, float]
+    support_interval: tuple[float, float]
+    state_timeout: float
+    reference_margin: float
+    safe_mode_damping: float
+    loop_mode: str
+    diagnostics_rate_hz: float
+
+    @classmethod
+    def from_parameters(cls, values: Mapping[str, Any]) -> ControllerConfig:
+        v = _values(CONTROLLER, values)
+        get = v.__getitem__
+        support = _interval("support_interval", get("support_interval"))
+        margin = _non_negative("reference_margin", get("reference_margin"))
+        if support[0] + margin >= support[1] - margin:
+            raise ParameterError("reference_margin", margin,
+                                 "must leave a non-empty interval inside support_interval")
+        return cls(
+            robot=robot_from(v),
+            weights=weights_from(v),
+            control_rate_hz=_positive("control_rate_hz", get("control_rate_hz")),
+            design=_choice(v, "design"),
+            joint_names=_joint_names(v),
+            acceleration_limits=_limits("acceleration_limits", get("acceleration_limits")),
+            support_interval=support,
+            state_timeout=_positive("state_timeout", get("state_timeout")),
+            reference_margin=margin,
+            safe_mode_damping=_non_negative("safe_mode_damping", get("safe_mode_damping")),
+            loop_mode=_choice(v, "loop_mode"),
+            diagnostics_rate_hz=_positive("diagnostics_rate_hz", get("diagnostics_rate_hz")),
+        )
+
+
+@dataclass(frozen=True)
+class PlantConfig:
+    """The plant simulator's parameters."""
+
+    robot: RobotParameters
+    joint_names: tuple[str, str]
+    physics_rate_hz: float
+    publish_rate_hz: float
+    zmp_model: str
+    initial_state: tuple[float, float, float, float]
+    acceleration_limits: tuple[float, float]
+    joint_position_limits: tuple[float, float, float, float]
+    command_timeout: float
+    support_interval: tuple[float, float]
+    frame_id: str
+    noise_seed: int
+    joint_position_std: float
+    joint_velocity_std: float
+    zmp_std: float
+
+    @classmethod
+    def from_parameters(cls, values: Mapping[str, Any]) -> PlantConfig:
+        v = _values(PLANT, values)
+        limits = _finite_vector("joint_position_limits", v["joint_position_limits"], 4)
+        if not (limits[0] < limits[1] and limits[2] < limits[3]):
+            raise ParameterError("joint_position_limits", v["joint_position_limits"],
+                                 "must be [theta1_min, theta1_max, theta2_min, theta2_max] with "
+                                 "min < max")
+        initial = _finite_vector("initial_state", v["initial_state"], 4)
+        if not (limits[0] <= initial[0] <= limits[1] and limits[2] <= initial[1] <= limits[3]):
+            raise ParameterError("initial_state", v["initial_state"],
+                                 "angles must lie within joint_position_limits")
+        seed = v["noise.seed"]
+        if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
+            raise ParameterError("noise.seed", seed, "must be an integer >= 0")
+        frame = v["frame_id"]
+        if not isinstance(frame, str) or not frame:
+            raise ParameterError("frame_id", frame, "must be a non-empty string")
+        return cls(
+            robot=robot_from(v),
+            joint_names=_joint_names(v),
+            physics_rate_hz=_positive("physics_rate_hz", v["physics_rate_hz"]),
+            publish_rate_hz=_positive("publish_rate_hz", v["publish_rate_hz"]),
+            zmp_model=_choice(v, "zmp_model"),
+            initial_state=tuple(float(x) for x in initial),  # type: ignore[arg-type]
+            acceleration_limits=_limits("acceleration_limits", v["acceleration_limits"]),
+            joint_position_limits=tuple(float(x) for x in limits),  # type: ignore[arg-type]
+            command_timeout=_positive("command_timeout", v["command_timeout"]),
+            support_interval=_interval("support_interval", v["support_interval"]),
+            frame_id=frame,
+            noise_seed=seed,
+            joint_position_std=_non_negative("noise.joint_position_std",
+                                             v["noise.joint_position_std"]),
+            joint_velocity_std=_non_negative("noise.joint_velocity_std",
+                                             v["noise.joint_velocity_std"]),
+            zmp_std=_non_negative("noise.zmp_std", v["noise.zmp_std"]),
+        )
+
+
+@dataclass(frozen=True)
+class SetpointConfig:
+    """The setpoint publisher's parameters."""
+
+    profile: str
+    value: float
+    amplitude: float
+    offset: float
+    period: float
+    step_time: float
+    rate_hz: float
+    frame_id: str
+    support_interval: tuple[float, float]
+
+    @classmethod
+    def from_parameters(cls, values: Mapping[str, Any]) -> SetpointConfig:
+        v = _values(SETPOINT, values)
+        frame = v["frame_id"]
+        if not isinstance(frame, str) or not frame:
+            raise ParameterError("frame_id", frame, "must be a non-empty string")
+        return cls(
+            profile=_choice(v, "profile"),
+            value=_finite("value", v["value"]),
+            amplitude=_finite("amplitude", v["amplitude"]),
+            offset=_finite("offset", v["offset"]),
+            period=_positive("period", v["period"]),
+            step_time=_non_negative("step_time", v["step_time"]),
+            rate_hz=_positive("rate_hz", v["rate_hz"]),
+            frame_id=frame,
+            support_interval=_interval("support_interval", v["support_interval"]),
+        )
+
+
+# --------------------------------------------------------------------------------------------
+# ROS 2 parameter YAML, read without ROS
+
+
+def _flatten(prefix: str, tree: Mapping[str, Any], out: dict[str, Any]) -> None:
+    for key, value in tree.items():
+        name = f"{prefix}.{key}" if prefix else str(key)
+        if isinstance(value, Mapping):
+            _flatten(name, value, out)
+        else:
+            out[name] = value
+
+
+def _section_matches(section: str, node: str) -> bool:
+    """Whether a YAML top-level key selects ``node`` (rcl's rules, for an un-namespaced node)."""
+    key = section.strip()
+    return key in ("/**", node, f"/{node}", f"/**/{node}")
+
+
+def load_parameter_file(path: str | Path, node: str = CONTROLLER) -> dict[str, Any]:
+    """Flat ``{name: value}`` that a ROS 2 parameter file gives ``node``.
+
+    Sections ``/**`` and ``node`` (also ``/node``, ``/**/node``) are merged, specific over
+    general. Every key of every section must be in :data:`SCHEMA`. Raises FileNotFoundError,
+    ParameterError (unknown key, bad layout) with one-line messages.
+    """
+    import yaml
+
+    path = Path(path)
+    if not path.is_file():
+        raise FileNotFoundError(f"parameter file '{path}' does not exist")
+    try:
+        document = yaml.safe_load(path.read_text())
+    except yaml.YAMLError as error:
+        mark = getattr(error, "problem_mark", None)
+        where = f" at line {mark.line + 1}" if mark is not None else ""
+        raise ParameterError(str(path), "...", f"is not valid YAML{where}") from None
+    if not isinstance(document, Mapping):
+        raise ParameterError(str(path), type(document).__name__,
+                             "must map node names to {ros__parameters: ...}")
+    merged: dict[str, Any] = {}
+    general: dict[str, Any] = {}
+    for section, body in document.items():
+        if not isinstance(body, Mapping) or "ros__parameters" not in body:
+            raise ParameterError(str(section), "...", "section must contain 'ros__parameters'")
+        flat: dict[str, Any] = {}
+        params = body["ros__parameters"] or {}
+        if not isinstance(params, Mapping):
+            raise ParameterError(f"{section}.ros__parameters", params, "must be a mapping")
+        _flatten("", params, flat)
+        check_known(flat)
+        if str(section).strip() == "/**":
+            general.update(flat)
+        elif _section_matches(str(section), node):
+            merged.update(flat)
+    return {**general, **merged}
+
+
+def defaults(node: str) -> dict[str, Any]:
+    """Default ``{name: value}`` for ``node``."""
+    return {spec.name: spec.default for spec in specs_for(node)}
+
