@@ -1,0 +1,343 @@
+"""The main job: plant, controller and a ZMP step in closed loop over DDS.
+
+Starts ``plant_simulator`` and ``controller`` as separate processes with the package's YAML,
+waits until the loop is live, starts ``setpoint`` with a step profile, shows a live progress
+line, then stops everything with SIGINT and writes
+
+* a table of tracking metrics (measured on ``zmp/measured``) beside the offline simulation's,
+* ``step_response.png`` (Fig. 7 layout, from the recorded topics),
+* ``closed_loop.mcap`` (every topic, CDR, opens in Foxglove and PlotJuggler).
+
+Run: ``zmp_balance_demo [--step 0.1] [--hold 5] [--out results]``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import os
+import sys
+import threading
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from zmp_balance.params import ControllerConfig, load_parameter_file
+from zmp_balance.processes import NodeProcess, config_path, dds_environment
+from zmp_balance.recording import McapRecorder
+from zmp_balance.simulation import Reference, simulate_sampled, step_metrics
+
+TOPICS = {
+    "joint_states": "sensor_msgs/msg/JointState",
+    "zmp/measured": "geometry_msgs/msg/PointStamped",
+    "zmp/reference": "geometry_msgs/msg/PointStamped",
+    "joint_acceleration_command": "std_msgs/msg/Float64MultiArray",
+    "diagnostics": "diagnostic_msgs/msg/DiagnosticArray",
+}
+
+
+@dataclass
+class Series:
+    t: list[float] = field(default_factory=list)
+    rows: list[tuple[float, ...]] = field(default_factory=list)
+
+    def add(self, t: float, row: tuple[float, ...]) -> None:
+        self.t.append(t)
+        self.rows.append(row)
+
+    def arrays(self) -> tuple[np.ndarray, np.ndarray]:
+        return np.asarray(self.t), np.asarray(self.rows, dtype=float).reshape(len(self.t), -1)
+
+
+class Recorder:
+    """Observer node: raw subscriptions to every topic, copied to MCAP and decoded for plots."""
+
+    def __init__(self, mcap_path: Path) -> None:
+        import rclpy
+        from rclpy.executors import SingleThreadedExecutor
+        from rclpy.serialization import deserialize_message
+
+        self._rclpy = rclpy
+        self.context = rclpy.Context()
+        rclpy.init(context=self.context)
+        self.node = rclpy.create_node("zmp_demo_recorder", context=self.context)
+        self.executor = SingleThreadedExecutor(context=self.context)
+        self.executor.add_node(self.node)
+        self._file = open(mcap_path, "wb")
+        self.mcap = McapRecorder(self._file)
+        self.lock = threading.Lock()
+        self.t0 = time.monotonic()
+        self.series = {name: Series() for name in TOPICS}
+        self.count = dict.fromkeys(TOPICS, 0)
+        self.last_diagnostic: dict[str, str] = {}
+        self._deserialize = deserialize_message
+        for topic, type_name in TOPICS.items():
+            msg_type = _message_class(type_name)
+            channel = self.mcap.add_channel(f"/{topic}", type_name)
+            self.node.create_subscription(
+                msg_type, topic, self._callback(topic, msg_type, channel), 100, raw=True)
+        self._thread = threading.Thread(target=self._spin, daemon=True)
+        self._thread.start()
+
+    def _spin(self) -> None:
+        try:
+            while self.context.ok():
+                self.executor.spin_once(timeout_sec=0.1)
+        except Exception:
+            pass
+
+    def _callback(self, topic, msg_type, channel):
+        def callback(data: bytes) -> None:
+            now_ns = time.time_ns()
+            msg = self._deserialize(data, msg_type)
+            t = time.monotonic() - self.t0
+            with self.lock:
+                self.mcap.write(channel, data, now_ns, _stamp_ns(msg, now_ns))
+                self.count[topic] += 1
+                self._decode(topic, t, msg)
+        return callback
+
+    def _decode(self, topic: str, t: float, msg) -> None:
+        if topic == "joint_states" and len(msg.position) >= 2 and len(msg.velocity) >= 2:
+            self.series[topic].add(t, (*msg.position[:2], *msg.velocity[:2]))
+        elif topic in ("zmp/measured", "zmp/reference"):
+            self.series[topic].add(t, (msg.point.x,))
+        elif topic == "joint_acceleration_command" and len(msg.data) >= 2:
+            self.series[topic].add(t, tuple(msg.data[:2]))
+        elif topic == "diagnostics":
+            for status in msg.status:
+                for kv in status.values:
+                    self.last_diagnostic[kv.key] = kv.value
+
+    def latest(self, topic: str) -> tuple[float, ...] | None:
+        with self.lock:
+            rows = self.series[topic].rows
+            return rows[-1] if rows else None
+
+    def close(self) -> None:
+        with self.lock:
+            self.mcap.close()
+            self._file.close()
+        self.node.destroy_node()
+        self._rclpy.shutdown(context=self.context)
+        self._thread.join(timeout=2.0)
+
+
+def _message_class(type_name: str):
+    """The Python class of 'pkg/msg/Name' (rosidl_runtime_py is not among the PyPI wheels)."""
+    import importlib
+
+    package, _, name = type_name.partition("/msg/")
+    return getattr(importlib.import_module(f"{package}.msg"), name)
+
+
+def _stamp_ns(msg, default: int) -> int:
+    header = getattr(msg, "header", None)
+    if header is None:
+        return default
+    return header.stamp.sec * 1_000_000_000 + header.stamp.nanosec
+
+
+def _wait(predicate, timeout: float, what: str, processes: list[NodeProcess]) -> None:
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        if predicate():
+            return
+        for proc in processes:
+            if not proc.running:
+                raise RuntimeError(f"{proc.node} exited with status {proc.process.returncode}: "
+                                   f"{proc.stderr.strip().splitlines()[-1:] or ''}")
+        time.sleep(0.05)
+    raise TimeoutError(f"timed out after {timeout:.0f} s waiting for {what}")
+
+
+def _progress(recorder: Recorder, t_step: float | None, interactive: bool) -> str:
+    js = recorder.latest("joint_states")
+    p = recorder.latest("zmp/measured")
+    ref = recorder.latest("zmp/reference")
+    cmd = recorder.latest("joint_acceleration_command")
+    t = time.monotonic() - recorder.t0 - (t_step or 0.0)
+    parts = [f"t={t:+6.2f} s" if t_step is not None else "t=  ---  ",
+             f"p_ref={ref[0]:+.4f} m" if ref else "p_ref=  ---  ",
+             f"p={p[0]:+.4f} m" if p else "p= --- ",
+             f"θ1={js[0]:+.3f} θ2={js[1]:+.3f} rad" if js else "",
+             f"u=[{cmd[0]:+.2f}, {cmd[1]:+.2f}] rad/s²" if cmd else "",
+             recorder.last_diagnostic.get("watchdog", "")]
+    return "  ".join(x for x in parts if x)
+
+
+def _step_time(recorder: Recorder, step: float, offset: float) -> float | None:
+    t, ref = recorder.series["zmp/reference"].arrays()
+    if t.size == 0:
+        return None
+    jumped = np.nonzero(np.abs(ref[:, 0] - offset) > 0.5 * abs(step))[0]
+    return float(t[jumped[0]]) if jumped.size else None
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="zmp_balance_demo", description=__doc__.split("\n")[0])
+    parser.add_argument("--step", type=float, default=0.1, help="ZMP step [m] (default 0.1)")
+    parser.add_argument("--hold", type=float, default=5.0, help="seconds recorded after the step")
+    parser.add_argument("--params", type=Path, default=None, help="ROS 2 parameter YAML")
+    parser.add_argument("--out", type=Path, default=Path("results"), help="output folder")
+    parser.add_argument("--domain-id", type=int, default=None, help="ROS_DOMAIN_ID (default: "
+                        "$ROS_DOMAIN_ID or one derived from the pid)")
+    args = parser.parse_args(argv)
+
+    params_file = args.params or config_path()
+    try:
+        config = ControllerConfig.from_parameters(load_parameter_file(params_file, "controller"))
+    except (ValueError, FileNotFoundError) as error:
+        print(f"zmp_balance_demo: {error}", file=sys.stderr)
+        return 2
+    low, high = config.support_interval
+    if not low + config.reference_margin <= args.step <= high - config.reference_margin:
+        print(f"zmp_balance_demo: --step {args.step} m is outside the support interval "
+              f"[{low}, {high}] less the margin {config.reference_margin}", file=sys.stderr)
+        return 2
+    domain = args.domain_id if args.domain_id is not None else int(
+        os.environ.get("ROS_DOMAIN_ID", 30 + os.getpid() % 70))
+    env = dds_environment(domain)
+    os.environ.update({k: env[k] for k in ("ROS_AUTOMATIC_DISCOVERY_RANGE", "ROS_DOMAIN_ID")})
+    args.out.mkdir(parents=True, exist_ok=True)
+    logs = args.out / "logs"
+    interactive = sys.stdout.isatty()
+    print(f"zmp_balance demo: ROS_DOMAIN_ID={domain} (localhost only), parameters {params_file}")
+
+    recorder = Recorder(args.out / "closed_loop.mcap")
+    common = ["--params-file", str(params_file)]
+    plant = NodeProcess("plant_simulator", common, env, logs).start()
+    controller = NodeProcess("controller", common, env, logs).start()
+    processes = [plant, controller]
+    setpoint: NodeProcess | None = None
+    status = 0
+    try:
+        _wait(lambda: recorder.count["joint_acceleration_command"] > 10, 30.0,
+              "the controller's first commands", processes)
+        print("loop is live: plant_simulator and controller are talking; starting setpoint")
+        setpoint = NodeProcess("setpoint", [*common, "-p", "profile:=step", "-p",
+                                            f"amplitude:={args.step}", "-p", "offset:=0.0", "-p",
+                                            "step_time:=1.0"], env, logs).start()
+        processes.append(setpoint)
+        t_step = None
+        deadline = time.monotonic() + 30.0
+        last_line = 0.0
+        while True:
+            now = time.monotonic()
+            if t_step is None:
+                t_step = _step_time(recorder, args.step, 0.0)
+                if t_step is None and now > deadline:
+                    raise TimeoutError("the step reference never arrived")
+            elif now - recorder.t0 - t_step >= args.hold:
+                break
+            if interactive:
+                print("\r" + _progress(recorder, t_step, True).ljust(110), end="", flush=True)
+            elif now - last_line >= 1.0:
+                print(_progress(recorder, t_step, False), flush=True)
+                last_line = now
+            for proc in processes:
+                if not proc.running:
+                    raise RuntimeError(f"{proc.node} exited early with status "
+                                       f"{proc.process.returncode}; see {logs}")
+            time.sleep(0.05)
+        if interactive:
+            print()
+    except (RuntimeError, TimeoutError) as error:
+        print(f"\nzmp_balance_demo: {error}", file=sys.stderr)
+        status = 1
+    finally:
+        for proc in reversed(processes):
+            proc.stop()
+        recorder.close()
+    for proc in processes:
+        clean = proc.exited_cleanly()
+        print(f"  {proc.node:16s} exit status {proc.process.returncode}"
+              f"{'' if clean else '  (NOT clean: see ' + str(logs) + ')'}")
+        status = status or (0 if clean else 1)
+    if status:
+        return status
+    return _report(recorder, config, args, t_step)
+
+
+def _report(recorder: Recorder, config: ControllerConfig, args, t_step: float) -> int:
+    tz, zmp = recorder.series["zmp/measured"].arrays()
+    tj, joints = recorder.series["joint_states"].arrays()
+    tc, cmd = recorder.series["joint_acceleration_command"].arrays()
+    tr, ref = recorder.series["zmp/reference"].arrays()
+    tz, tj, tc, tr = tz - t_step, tj - t_step, tc - t_step, tr - t_step
+    window = tz >= -0.5
+    theta = np.interp(tz, tj, joints[:, 0]), np.interp(tz, tj, joints[:, 1])
+    u = np.column_stack([np.interp(tz, tc, cmd[:, 0]), np.interp(tz, tc, cmd[:, 1])])
+    measured = step_metrics(tz[window], zmp[window, 0], np.column_stack(theta)[window], u[window],
+                            args.step, 0.0, 0.0)
+    rate = config.control_rate_hz
+    from zmp_balance.design import two_mass_servo_design
+
+    design = two_mass_servo_design(config.robot, config.weights,
+                                   rate if config.design == "discrete" else None)
+    offline = simulate_sampled(design, config.robot, Reference("step", args.step),
+                               duration=args.hold, rate_hz=rate,
+                               limits=config.acceleration_limits).metrics
+    in_loop = tc[(tc >= 0.0) & (tc <= args.hold)]
+    achieved = (in_loop.size - 1) / (in_loop[-1] - in_loop[0]) if in_loop.size > 2 else math.nan
+    rows = [
+        ("final ZMP [m]", measured.zmp_final, offline.zmp_final),
+        ("final error [% of step]", 100 * abs(measured.zmp_final - args.step) / args.step,
+         100 * abs(offline.zmp_final - args.step) / args.step),
+        ("rise time (90 %) [s]", measured.rise_time, offline.rise_time),
+        ("settling time (2 %) [s]", measured.settling_time, offline.settling_time),
+        ("undershoot [m]", measured.undershoot, offline.undershoot),
+        ("peak |θ1| [rad]", measured.theta1_peak, offline.theta1_peak),
+        ("peak |θ2| [rad]", measured.theta2_peak, offline.theta2_peak),
+        ("peak |u1| [rad/s²]", measured.u_peak[0], offline.u_peak[0]),
+        ("peak |u2| [rad/s²]", measured.u_peak[1], offline.u_peak[1]),
+    ]
+    print(f"\nZMP step of {args.step} m, {config.design} LQ servo at {rate:g} Hz "
+          f"(commands received at {achieved:.0f} Hz)\n")
+    print(f"| {'metric':26s} | {'over DDS':>10s} | {'offline sim':>11s} |")
+    print(f"|{'-' * 28}|{'-' * 12}|{'-' * 13}|")
+    for name, a, b in rows:
+        print(f"| {name:26s} | {a:10.4f} | {b:11.4f} |")
+    png = args.out / "step_response.png"
+    _plot(png, tz, zmp[:, 0], tr, ref[:, 0], tj, joints, tc, cmd, args.step)
+    print(f"\nplot:      {png}\nrecording: {args.out / 'closed_loop.mcap'} "
+          f"(Foxglove or PlotJuggler)\nlogs:      {args.out / 'logs'}")
+    return 0
+
+
+def _plot(path: Path, tz, zmp, tr, ref, tj, joints, tc, cmd, step: float) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(2, 2, figsize=(11, 7), sharex=True)
+    (a, b), (c, d) = axes
+    a.plot(tj - 0, joints[:, 0], label="θ1 (ankle)")
+    a.plot(tj, joints[:, 1], label="θ2 (waist)")
+    a.set(title="(a) link angles", ylabel="rad")
+    b.plot(tj, joints[:, 2], label="θ̇1")
+    b.plot(tj, joints[:, 3], label="θ̇2")
+    b.set(title="(b) angular velocities", ylabel="rad/s")
+    c.plot(tc, cmd[:, 0], label="u1 = θ̈1")
+    c.plot(tc, cmd[:, 1], label="u2 = θ̈2")
+    c.set(title="(c) commanded accelerations", ylabel="rad/s²", xlabel="time from step [s]")
+    d.plot(tz, zmp, label="p measured")
+    d.step(tr, ref, where="post", label="p_ref", linestyle="--")
+    d.axhline(step * 1.02, color="grey", linewidth=0.5)
+    d.axhline(step * 0.98, color="grey", linewidth=0.5)
+    d.set(title="(d) ZMP", ylabel="m", xlabel="time from step [s]")
+    for ax in axes.flat:
+        ax.grid(True, alpha=0.3)
+        ax.legend(loc="best", fontsize=8)
+        ax.set_xlim(-0.5, tz[-1])
+    fig.suptitle("zmp_balance: closed loop over DDS (plant_simulator + controller + setpoint)")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+if __name__ == "__main__":
+    sys.exit(main())
