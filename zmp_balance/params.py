@@ -288,6 +288,10 @@ SCHEMA: tuple[ParamSpec, ...] = (
           (CONTROLLER,), choices=("timer", "on_state")),
     _spec("diagnostics_rate_hz", 2.0, "Diagnostics publishing rate [Hz]", (CONTROLLER,),
           min_value=0.0),
+    _spec("resume_blend_time", 0.2,
+          "When fresh data returns after safe mode, the command blends linearly from the last "
+          "safe command to the LQ command over this time [s] (0: switch at once)",
+          (CONTROLLER,), min_value=0.0),
     # Plant simulator.
     _spec("physics_rate_hz", 1000.0, "Plant integration rate [Hz]", (PLANT,), min_value=0.0),
     _spec("publish_rate_hz", 1000.0, "joint_states and zmp/measured rate [Hz]", (PLANT,),
@@ -300,6 +304,12 @@ SCHEMA: tuple[ParamSpec, ...] = (
           "[theta1_min, theta1_max, theta2_min, theta2_max] [rad]", (PLANT,)),
     _spec("command_timeout", 0.2, "No command for this long [s] -> plant brings joints to rest",
           (PLANT,), min_value=0.0),
+    _spec("timeout_damping", 4.0,
+          "After command_timeout the plant applies ddtheta = -timeout_damping * dtheta [1/s]",
+          (PLANT,), min_value=0.0),
+    _spec("push.impulse", [0.2, 0.0],
+          "Velocity impulse [d dtheta1, d dtheta2] in rad/s that the ~/push service applies",
+          (PLANT,)),
     _spec("noise.seed", 0, "Seed of the sensor noise generator", (PLANT,)),
     _spec("noise.joint_position_std", 0.0, "Joint position noise std [rad]", (PLANT,),
           min_value=0.0),
@@ -414,6 +424,7 @@ class ControllerConfig:
     safe_mode_damping: float
     loop_mode: str
     diagnostics_rate_hz: float
+    resume_blend_time: float = 0.2
 
     @classmethod
     def from_parameters(cls, values: Mapping[str, Any]) -> ControllerConfig:
@@ -437,6 +448,7 @@ class ControllerConfig:
             safe_mode_damping=_non_negative("safe_mode_damping", get("safe_mode_damping")),
             loop_mode=_choice(v, "loop_mode"),
             diagnostics_rate_hz=_positive("diagnostics_rate_hz", get("diagnostics_rate_hz")),
+            resume_blend_time=_non_negative("resume_blend_time", get("resume_blend_time")),
         )
 
 
@@ -459,6 +471,8 @@ class PlantConfig:
     joint_position_std: float
     joint_velocity_std: float
     zmp_std: float
+    timeout_damping: float = 4.0
+    push_impulse: tuple[float, float] = (0.2, 0.0)
 
     @classmethod
     def from_parameters(cls, values: Mapping[str, Any]) -> PlantConfig:
@@ -496,6 +510,9 @@ class PlantConfig:
             joint_velocity_std=_non_negative("noise.joint_velocity_std",
                                              v["noise.joint_velocity_std"]),
             zmp_std=_non_negative("noise.zmp_std", v["noise.zmp_std"]),
+            timeout_damping=_non_negative("timeout_damping", v["timeout_damping"]),
+            push_impulse=tuple(float(x) for x in _finite_vector(  # type: ignore[arg-type]
+                "push.impulse", v["push.impulse"], 2)),
         )
 
 
