@@ -1,0 +1,249 @@
+"""Shared rclpy adapter code: parameters from the SCHEMA, QoS profiles, a clean main().
+
+Parameters: :func:`read_parameters` takes the node's overrides (``--params-file``, ``-p``),
+rejects names no node of this package knows (a typo in a YAML file is an error, not a silent
+default), accepts an integer where a double is declared (``W: 1000`` means 1000.0) and checks
+the other types, and merges them over the SCHEMA defaults. The node validates that flat dict
+with the core ``*Config.from_parameters`` and only then :func:`declare_parameters` declares
+them with descriptors (type, description, range, choices, read-only), so a bad value fails
+with the core's one-line message. :func:`run` turns a ParameterError/LqDesignError into one
+``[FATAL]`` log line and exit status 2, and Ctrl-C (SIGINT) into a quiet exit 0.
+"""
+
+from __future__ import annotations
+
+import array
+import math
+import os
+import sys
+from collections.abc import Callable, Iterable, Mapping
+from typing import Any
+
+import rclpy
+from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
+from rclpy.exceptions import ParameterException
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+from zmp_balance.design import LqDesignError
+from zmp_balance.params import (
+    ROS_BUILTIN_PARAMETERS,
+    ParameterError,
+    ParamSpec,
+    check_known,
+    specs_for,
+)
+
+__all__ = [
+    "COMMAND_QOS",
+    "EVENT_QOS",
+    "LATCHED_QOS",
+    "RELIABLE_QOS",
+    "SENSOR_PUBLISH_QOS",
+    "SENSOR_SUBSCRIBE_QOS",
+    "declare_parameters",
+    "make_executor",
+    "plain",
+    "read_parameters",
+    "run",
+]
+
+# --------------------------------------------------------------------------------------------
+# QoS. Publishers are reliable (they match reliable and best-effort subscribers alike: rviz,
+# robot_state_publisher and `ros2 topic echo` all connect); high-rate subscriptions are
+# best-effort depth 1 (only the newest sample matters; a retransmitted old one is worse than
+# none) and therefore also match any publisher.
+
+SENSOR_PUBLISH_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
+                                history=HistoryPolicy.KEEP_LAST,
+                                durability=DurabilityPolicy.VOLATILE)
+"""joint_states, zmp/measured, joint_acceleration_command publishers."""
+
+SENSOR_SUBSCRIBE_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT,
+                                  history=HistoryPolicy.KEEP_LAST,
+                                  durability=DurabilityPolicy.VOLATILE)
+"""joint_states, zmp/measured, joint_acceleration_command subscriptions."""
+
+COMMAND_QOS = SENSOR_PUBLISH_QOS
+
+RELIABLE_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE,
+                          history=HistoryPolicy.KEEP_LAST, durability=DurabilityPolicy.VOLATILE)
+"""diagnostics, zmp/reference subscription, push: every message counts."""
+
+EVENT_QOS = RELIABLE_QOS
+
+LATCHED_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
+                         history=HistoryPolicy.KEEP_LAST,
+                         durability=DurabilityPolicy.TRANSIENT_LOCAL)
+"""zmp/reference and zmp/at_support_edge publishers: a late subscriber gets the current value
+(transient-local publishers also match volatile subscribers)."""
+
+
+# --------------------------------------------------------------------------------------------
+# Parameters
+
+
+def plain(value: Any) -> Any:
+    """A parameter value as plain Python (arrays become lists)."""
+    if isinstance(value, array.array | tuple | list):
+        return list(value)
+    if hasattr(value, "tolist"):
+        return value.tolist()
+    return value
+
+
+_EXPECTED = {
+    "bool": Parameter.Type.BOOL,
+    "integer": Parameter.Type.INTEGER,
+    "double": Parameter.Type.DOUBLE,
+    "string": Parameter.Type.STRING,
+    "double_array": Parameter.Type.DOUBLE_ARRAY,
+    "string_array": Parameter.Type.STRING_ARRAY,
+}
+
+_TYPE_WORDS = {
+    "bool": "true or false",
+    "integer": "an integer",
+    "double": "a number",
+    "string": "a string",
+    "double_array": "a list of numbers",
+    "string_array": "a list of strings",
+}
+
+
+def _coerce(spec: ParamSpec, parameter: Parameter) -> Parameter:
+    """Integers where doubles are declared become doubles; other mismatches are errors."""
+    expected = _EXPECTED[spec.kind]
+    kind = parameter.type_
+    if kind == expected:
+        return parameter
+    if expected == Parameter.Type.DOUBLE and kind == Parameter.Type.INTEGER:
+        return Parameter(spec.name, value=float(parameter.value))
+    if expected == Parameter.Type.DOUBLE_ARRAY and kind == Parameter.Type.INTEGER_ARRAY:
+        return Parameter(spec.name, value=[float(x) for x in parameter.value])
+    raise ParameterError(spec.name, plain(parameter.value), f"must be {_TYPE_WORDS[spec.kind]}")
+
+
+def read_parameters(node: Node, node_name: str) -> dict[str, Any]:
+    """SCHEMA defaults of ``node_name`` overlaid with the node's overrides, as plain Python.
+
+    Raises ParameterError for an override no node of this package knows or of the wrong type.
+    Overrides meant for other nodes of the package (e.g. ``/**`` keys) are left alone.
+    """
+    overrides: dict[str, Parameter] = node._parameter_overrides
+    check_known({name: plain(p.value) for name, p in overrides.items()
+                 if name not in ROS_BUILTIN_PARAMETERS})
+    values: dict[str, Any] = {}
+    for spec in specs_for(node_name):
+        if spec.name in overrides:
+            coerced = _coerce(spec, overrides[spec.name])
+            overrides[spec.name] = coerced  # so the declared value has the declared type
+            values[spec.name] = plain(coerced.value)
+        else:
+            values[spec.name] = plain(spec.default)
+    return values
+
+
+def _descriptor(spec: ParamSpec, read_only: bool) -> ParameterDescriptor:
+    description = spec.description
+    constraints = ""
+    if spec.choices:
+        constraints = f"one of: {', '.join(spec.choices)}"
+    descriptor = ParameterDescriptor(description=description, additional_constraints=constraints,
+                                     read_only=read_only or spec.read_only)
+    if spec.kind == "double" and (spec.min_value is not None or spec.max_value is not None):
+        low = -math.inf if spec.min_value is None else float(spec.min_value)
+        high = math.inf if spec.max_value is None else float(spec.max_value)
+        descriptor.floating_point_range = [FloatingPointRange(from_value=low, to_value=high,
+                                                              step=0.0)]
+    elif spec.kind == "integer" and (spec.min_value is not None or spec.max_value is not None):
+        low = -(2**63) if spec.min_value is None else int(spec.min_value)
+        high = 2**63 - 1 if spec.max_value is None else int(spec.max_value)
+        descriptor.integer_range = [IntegerRange(from_value=low, to_value=high, step=0)]
+    return descriptor
+
+
+def declare_parameters(node: Node, node_name: str, values: Mapping[str, Any],
+                       read_only: Iterable[str] = ()) -> None:
+    """Declare ``node_name``'s SCHEMA parameters with descriptors and the (validated) values."""
+    frozen = set(read_only)
+    for spec in specs_for(node_name):
+        value = values[spec.name]
+        if spec.kind == "double":
+            value = float(value)
+        elif spec.kind == "double_array":
+            value = [float(x) for x in value]
+        try:
+            node.declare_parameter(spec.name, value, _descriptor(spec, spec.name in frozen),
+                                   ignore_override=True)
+        except ParameterException as error:
+            raise ParameterError(spec.name, value, str(error)) from None
+
+
+# --------------------------------------------------------------------------------------------
+# Executors and main()
+
+EXECUTOR_ENV = "ZMP_BALANCE_EXECUTOR"
+
+
+def make_executor(kind: str | None = None):
+    """``single`` (rclpy's SingleThreadedExecutor, the default) or ``events``
+    (rclpy.experimental.EventsExecutor); ``$ZMP_BALANCE_EXECUTOR`` chooses when not given."""
+    kind = (kind or os.environ.get(EXECUTOR_ENV) or "single").strip().lower()
+    if kind == "events":
+        from rclpy.experimental import EventsExecutor
+
+        return EventsExecutor()
+    if kind != "single":
+        raise ParameterError(EXECUTOR_ENV, kind, "must be 'single' or 'events'")
+    return SingleThreadedExecutor()
+
+
+def _fatal(node: Node | None, name: str, message: str) -> None:
+    logger = node.get_logger() if node is not None else rclpy.logging.get_logger(name)
+    logger.fatal(message)
+
+
+def run(node_factory: Callable[[], Node], name: str, args: list[str] | None = None) -> int:
+    """Init, build (``node_factory()`` then ``node.setup()``), spin, and shut down cleanly.
+
+    Returns the exit status: 0 after SIGINT/SIGTERM or a normal shutdown, 2 when the node's
+    parameters (or the LQ design they give) are invalid, 1 when ROS could not start; in the
+    last two cases one line on stderr says why, with no traceback.
+    """
+    try:
+        rclpy.init(args=args)
+    except Exception as error:  # e.g. an unreadable --params-file: rcl says why in one line
+        first = str(error).strip().splitlines()[0] if str(error).strip() else type(error).__name__
+        print(f"[FATAL] [{name}]: could not start ROS: {first}", file=sys.stderr)
+        return 1
+    node: Node | None = None
+    executor = None
+    status = 0
+    try:
+        node = node_factory()
+        try:
+            node.setup()
+        except (ParameterError, LqDesignError) as error:
+            _fatal(node, name, str(error))
+            return 2
+        executor = make_executor()
+        executor.add_node(node)
+        executor.spin()
+    except (KeyboardInterrupt, ExternalShutdownException):
+        status = 0
+    except ParameterError as error:
+        _fatal(node, name, str(error))
+        status = 2
+    finally:
+        if executor is not None:
+            try:
+                executor.shutdown()
+            except Exception:  # the context may already be shut down by the signal handler
+                pass
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+    return status
