@@ -50,11 +50,14 @@ from .zeros import transmission_zeros
 
 __all__ = [
     "ComparisonRow",
+    "DiscretizationRow",
     "closed_loop_rhp_zeros",
+    "discretization_report",
     "direct_term_weights",
     "head_to_head",
     "initial_zmp_slope",
     "input_reversal_time",
+    "physics_rate_for",
     "undershoot_lower_bound",
 ]
 
@@ -178,7 +181,7 @@ TWO_MASS_TUNINGS: tuple[tuple[str, float, float, float], ...] = (
 
 
 def head_to_head(robot: RobotParameters | None = None, step: float = 0.1,
-                 duration: float = 12.0, dt: float = 1e-3,
+                 duration: float = 20.0, dt: float = 1e-3,
                  one_mass_w: Iterable[float] = ONE_MASS_W,
                  one_mass_qz: Iterable[float] = ONE_MASS_QZ,
                  two_mass_tunings: Sequence[tuple[str, float, float, float]] = TWO_MASS_TUNINGS,
@@ -202,3 +205,69 @@ def head_to_head(robot: RobotParameters | None = None, step: float = 0.1,
         design = two_mass_servo_design(robot, direct_term_weights(robot, base, rho))
         rows.append(_row("two-mass", label, design, q, step, duration, dt))
     return rows
+
+
+# --------------------------------------------------------------------------------------------
+# Sampled design against the continuous one (issue item 6)
+
+
+def physics_rate_for(rate_hz: float, minimum_hz: float = 1000.0) -> float:
+    """The smallest integer multiple of ``rate_hz`` that is >= ``minimum_hz``: the plant step
+    of :func:`~zmp_balance.simulation.simulate_sampled` must divide the control period."""
+    rate = float(rate_hz)
+    if not (math.isfinite(rate) and rate > 0.0):
+        raise ValueError(f"rate_hz = {rate_hz!r}: must be a finite rate > 0 in Hz")
+    return rate * max(1, math.ceil(minimum_hz / rate - 1e-9))
+
+
+@dataclass(frozen=True)
+class DiscretizationRow:
+    """The sampled design at ``rate_hz`` against the continuous one.
+
+    ``gain_change``: ‖K_d − K_c‖_F / ‖K_c‖_F. ``linear``: step metrics of the sampled controller
+    on the linear plant (the sampling effect alone); ``nonlinear``: on the nonlinear ZMP.
+    ``d_rise``, ``d_settling``, ``d_undershoot``: ``linear`` minus the continuous loop's.
+    """
+
+    rate_hz: float
+    gain_change: float
+    linear: dict[str, object]
+    nonlinear: dict[str, object]
+    d_rise: float
+    d_settling: float
+    d_undershoot: float
+
+
+def discretization_report(robot: RobotParameters | None = None, weights: LqWeights | None = None,
+                          rates: Iterable[float] = (100.0, 200.0, 500.0, 1000.0),
+                          step: float = 0.1, duration: float = 10.0,
+                          limits: tuple[float, float] = (math.inf, math.inf)
+                          ) -> tuple[dict[str, object], list[DiscretizationRow]]:
+    """(continuous linear-loop metrics, one row per rate) for the two-mass servo."""
+    from .simulation import simulate_sampled
+
+    robot = robot or RobotParameters()
+    weights = weights or LqWeights()
+    reference = Reference("step", step)
+    continuous = two_mass_servo_design(robot, weights)
+    base = simulate_linear(continuous, reference, duration=duration).metrics
+    assert base is not None
+    k_norm = float(np.linalg.norm(continuous.K))
+    rows = []
+    for rate in rates:
+        design = two_mass_servo_design(robot, weights, rate_hz=rate)
+        physics = physics_rate_for(rate)
+        runs = {model: simulate_sampled(design, robot, reference, duration=duration, rate_hz=rate,
+                                        physics_rate_hz=physics, zmp_model=model,
+                                        limits=limits).metrics
+                for model in ("linear", "nonlinear")}
+        lin = runs["linear"]
+        assert lin is not None and runs["nonlinear"] is not None
+        rows.append(DiscretizationRow(
+            rate_hz=float(rate),
+            gain_change=float(np.linalg.norm(design.K - continuous.K)) / k_norm,
+            linear=lin.as_dict(), nonlinear=runs["nonlinear"].as_dict(),
+            d_rise=lin.rise_time - base.rise_time,
+            d_settling=lin.settling_time - base.settling_time,
+            d_undershoot=lin.undershoot - base.undershoot))
+    return base.as_dict(), rows
