@@ -48,7 +48,10 @@ class Series:
         self.rows.append(row)
 
     def arrays(self) -> tuple[np.ndarray, np.ndarray]:
-        return np.asarray(self.t), np.asarray(self.rows, dtype=float).reshape(len(self.t), -1)
+        n = min(len(self.t), len(self.rows))  # the spin thread may be appending
+        if n == 0:
+            return np.zeros(0), np.zeros((0, 1))
+        return np.asarray(self.t[:n]), np.asarray(self.rows[:n], dtype=float)
 
 
 class Recorder:
