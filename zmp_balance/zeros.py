@@ -25,6 +25,7 @@ monic. The paper's eq. (9) table is checked against it in :func:`zero_case_table
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 from typing import Any
@@ -148,21 +149,14 @@ def _as_sympy(value: Any):
     return sp.nsimplify(value, rational=True)
 
 
-def symbolic_two_mass_coefficients(m1: Any = None, m2: Any = None, l1: Any = None,
-                                   l2: Any = None, g: Any = None) -> dict[str, Any]:
-    """c1, c2, d1, d2 of eq. (8), by linearising the exact ZMP of the two point masses.
+_NAMES = ("m1", "m2", "l1", "l2", "g")
 
-    p = Σ m_i (x_i (z̈_i + g) − z_i ẍ_i) / Σ m_i (z̈_i + g), with m1 at the tip of link 1
-    (angle θ1 from vertical) and m2 at the tip of link 2 (angle θ2 relative to link 1), is
-    differentiated at rest: c_j = ∂p/∂θ_j, d_j = ∂p/∂θ̈_j. Arguments left None are positive
-    sympy symbols. This derivation does not use :mod:`zmp_balance.model`.
-    """
+
+@functools.lru_cache(maxsize=1)
+def _general_coefficients() -> tuple[Any, ...]:
+    """(c1, c2, d1, d2, velocity terms) with positive symbols, derived once."""
     sp = _sympy()
-    names = ("m1", "m2", "l1", "l2", "g")
-    given = dict(zip(names, (m1, m2, l1, l2, g), strict=True))
-    syms = {k: (sp.Symbol(k, positive=True) if v is None else _as_sympy(v))
-            for k, v in given.items()}
-    M1, M2, L1, L2, G = (syms[k] for k in names)
+    M1, M2, L1, L2, G = (sp.Symbol(k, positive=True) for k in _NAMES)
     t = sp.Symbol("t")
     th1, th2 = sp.Function("theta1")(t), sp.Function("theta2")(t)
     x1, z1 = L1 * sp.sin(th1), L1 * sp.cos(th1)
@@ -175,16 +169,34 @@ def symbolic_two_mass_coefficients(m1: Any = None, m2: Any = None, l1: Any = Non
             sp.Derivative(th1, t): w1, sp.Derivative(th2, t): w2}
     p = (num / den).subs(subs).subs({th1: q1, th2: q2})
     rest = {q1: 0, q2: 0, w1: 0, w2: 0, a1: 0, a2: 0}
-    coefficients = {
-        "c1": sp.simplify(sp.diff(p, q1).subs(rest)),
-        "c2": sp.simplify(sp.diff(p, q2).subs(rest)),
-        "d1": sp.simplify(sp.diff(p, a1).subs(rest)),
-        "d2": sp.simplify(sp.diff(p, a2).subs(rest)),
-    }
-    # First-order terms in the velocities vanish at rest (they enter quadratically).
-    coefficients["velocity_terms"] = [sp.simplify(sp.diff(p, w).subs(rest)) for w in (w1, w2)]
-    coefficients["symbols"] = syms
-    return coefficients
+
+    def at_rest(var):
+        return sp.simplify(sp.diff(p, var).subs(rest))
+
+    return (at_rest(q1), at_rest(q2), at_rest(a1), at_rest(a2), (at_rest(w1), at_rest(w2)))
+
+
+def symbolic_two_mass_coefficients(m1: Any = None, m2: Any = None, l1: Any = None,
+                                   l2: Any = None, g: Any = None) -> dict[str, Any]:
+    """c1, c2, d1, d2 of eq. (8), by linearising the exact ZMP of the two point masses.
+
+    p = Σ m_i (x_i (z̈_i + g) − z_i ẍ_i) / Σ m_i (z̈_i + g), with m1 at the tip of link 1
+    (angle θ1 from vertical) and m2 at the tip of link 2 (angle θ2 relative to link 1), is
+    differentiated at rest: c_j = ∂p/∂θ_j, d_j = ∂p/∂θ̈_j. Arguments left None are positive
+    sympy symbols. This derivation does not use :mod:`zmp_balance.model`.
+    """
+    sp = _sympy()
+    given = dict(zip(_NAMES, (m1, m2, l1, l2, g), strict=True))
+    general = {k: sp.Symbol(k, positive=True) for k in _NAMES}
+    syms = {k: (general[k] if v is None else _as_sympy(v)) for k, v in given.items()}
+    values = {general[k]: syms[k] for k in _NAMES if given[k] is not None}
+    c1, c2, d1, d2, velocity = _general_coefficients()
+
+    def put(expr):
+        return sp.simplify(expr.subs(values)) if values else expr
+
+    return {"c1": put(c1), "c2": put(c2), "d1": put(d1), "d2": put(d2),
+            "velocity_terms": [put(v) for v in velocity], "symbols": syms}
 
 
 @dataclass(frozen=True)
