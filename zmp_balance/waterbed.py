@@ -121,7 +121,15 @@ def sensitivity(design: LqDesign, omegas: np.ndarray | float) -> np.ndarray:
     """S(jω) = 1 − T(jω) at ``omegas`` [rad/s]: the transfer p_ref → e = p_ref − p."""
     t = reference_to_zmp(design)
     w = np.atleast_1d(np.asarray(omegas, dtype=float))
-    return 1.0 - t.frequency_response(1j * w)[:, 0, 0]
+    return 1.0 - _siso_response(t, 1j * w)
+
+
+def _siso_response(system: LinearSystem, points: np.ndarray) -> np.ndarray:
+    """C (sI − A)⁻¹ B + D of a SISO system at many points, in one batched solve."""
+    n = system.n_states
+    pencil = points[:, None, None] * np.eye(n) - system.A
+    rhs = np.broadcast_to(system.B.astype(complex), (points.size, n, 1))
+    return (system.C @ np.linalg.solve(pencil, rhs))[:, 0, 0] + system.D[0, 0]
 
 
 def sensitivity_rhp_zeros(design: LqDesign) -> np.ndarray:
