@@ -179,8 +179,12 @@ class ControllerNode(Node):
             design = None
             if any(p.name.startswith(REDESIGN) for p in parameters):
                 design = design_for(config)
-        except (ParameterError, LqDesignError, ValueError) as error:
+        except ParameterError as error:
             return SetParametersResult(successful=False, reason=str(error))
+        except (LqDesignError, ValueError) as error:
+            names = ", ".join(p.name for p in parameters)
+            return SetParametersResult(successful=False,
+                                       reason=f"no LQ design with {names}: {error}")
         self._pending = (merged, config, design)
         return SetParametersResult(successful=True)
 

@@ -140,8 +140,6 @@ class PlantSimulatorNode(Node):
         self._zmp_pub.publish(self._zmp)
         if sample.at_support_edge != self._edge_state:
             previous, self._edge_state = self._edge_state, sample.at_support_edge
-            self._edge.data = sample.at_support_edge
-            self._edge_pub.publish(self._edge)
             if sample.at_support_edge:
                 low, high = self._config.support_interval
                 side = "toe" if sample.zmp_true >= high else "heel"
@@ -150,6 +148,8 @@ class PlantSimulatorNode(Node):
                     f"x = {sample.zmp_true:.4f} m (a real foot would tip)")
             elif previous is not None:
                 self.get_logger().info("ZMP back inside the support interval")
+            self._edge.data = sample.at_support_edge  # after the log: the log is never late
+            self._edge_pub.publish(self._edge)
         if sample.commanded != self._commanded:
             previous, self._commanded = self._commanded, sample.commanded
             if sample.commanded:
