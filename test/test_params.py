@@ -1,0 +1,154 @@
+"""Parameter validation: every bad value is a one-line ParameterError naming the field."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from zmp_balance.params import (
+    SCHEMA,
+    ControllerConfig,
+    LqWeights,
+    ParameterError,
+    RobotParameters,
+    load_parameter_file,
+    parse_weight_matrix,
+)
+
+
+def _error(call, *args, **kwargs) -> ParameterError:
+    with pytest.raises(ParameterError) as info:
+        call(*args, **kwargs)
+    assert "\n" not in str(info.value)
+    return info.value
+
+
+def test_defaults_are_the_papers():
+    robot = RobotParameters()
+    assert (robot.m1, robot.m2, robot.l1, robot.l2, robot.g) == (30.0, 40.0, 1.0, 0.5, 9.81)
+    w = LqWeights()
+    assert w.W == 1000.0
+    assert np.diag(w.Q_tilde).tolist() == [1.0, 1.0, 0.01, 0.01, 5000.0, 1.0]
+    assert np.diag(w.R_tilde).tolist() == [1.0, 0.01]
+    config = ControllerConfig.from_parameters({})
+    assert config.robot == robot and config.weights == w
+
+
+@pytest.mark.parametrize(("field", "value"), [
+    ("m1", 0.0), ("m1", -1.0), ("m2", math.nan), ("m2", -5.0), ("l1", 0.0), ("l1", math.inf),
+    ("l2", -0.1), ("g", 0.0), ("m1", "heavy"), ("g", True),
+])
+def test_robot_parameters_reject_bad_values(field, value):
+    error = _error(RobotParameters, **{field: value})
+    assert error.name == f"robot.{field}"
+    assert f"'robot.{field}'" in str(error)
+
+
+@pytest.mark.parametrize(("key", "value"), [
+    ("robot.m1", 0.0), ("robot.m2", -3.0), ("robot.l1", -1.0), ("robot.g", math.nan),
+    ("control_rate_hz", 0.0), ("design", "optimal"), ("acceleration_limits", [10.0, -1.0]),
+    ("acceleration_limits", [10.0]), ("support_interval", [0.2, -0.05]),
+    ("allow_l2_zero", "yes"), ("state_timeout", 0.0), ("joint_names", ["a", "a"]),
+])
+def test_controller_config_rejects_bad_values(key, value):
+    assert _error(ControllerConfig.from_parameters, {key: value}).name == key
+
+
+def test_l2_zero_needs_the_override():
+    error = _error(ControllerConfig.from_parameters, {"robot.l2": 0.0})
+    assert error.name == "robot.l2" and "allow_l2_zero" in str(error)
+    config = ControllerConfig.from_parameters({"robot.l2": 0.0, "allow_l2_zero": True})
+    assert config.robot.l2 == 0.0
+
+
+@pytest.mark.parametrize(("value", "rule"), [
+    ([1.0] * 5, "must have 6"),
+    ([1.0] * 35, "must have 6"),
+    ([1, 0, 0, 0, 0, 0, 0.5] + [0] * 29, "symmetric"),
+    ([1.0, -1.0, 1.0, 1.0, 1.0, 1.0], "positive semidefinite"),
+    ([1.0, math.nan, 1.0, 1.0, 1.0, 1.0], "finite"),
+])
+def test_q_tilde_rules(value, rule):
+    error = _error(ControllerConfig.from_parameters, {"weights.Q_tilde": value})
+    assert error.name == "weights.Q_tilde" and rule in str(error)
+
+
+def test_weight_matrix_layouts():
+    full = np.arange(36, dtype=float).reshape(6, 6)
+    full = full + full.T + 100 * np.eye(6)
+    assert parse_weight_matrix("w", full.ravel().tolist(), 6) == pytest.approx(full)
+    assert parse_weight_matrix("w", [1, 2], 2) == pytest.approx(np.diag([1.0, 2.0]))
+    assert _error(parse_weight_matrix, "weights.R_tilde", [1.0, math.inf], 2).name \
+        == "weights.R_tilde"
+    assert "positive definite" in str(_error(parse_weight_matrix, "r", [1.0, 0.0], 2,
+                                             positive_definite=True))
+    assert _error(ControllerConfig.from_parameters, {"weights.W": -1.0}).name == "weights.W"
+
+
+def test_unknown_key_is_named_with_a_hint():
+    error = _error(ControllerConfig.from_parameters, {"robot.mass1": 3.0})
+    assert error.name == "robot.mass1" and "unknown parameter" in str(error)
+    hint = _error(ControllerConfig.from_parameters, {"m1": 3.0})
+    assert "robot.m1" in str(hint)
+
+
+def _write(tmp_path, text: str):
+    path = tmp_path / "params.yaml"
+    path.write_text(text)
+    return path
+
+
+def test_load_parameter_file_merges_general_and_node_sections(tmp_path):
+    path = _write(tmp_path, """
+/**:
+  ros__parameters:
+    robot:
+      m1: 25.0
+      m2: 45.0
+/**/controller:
+  ros__parameters:
+    robot:
+      m1: 20.0
+    weights:
+      W: 500.0
+plant_simulator:
+  ros__parameters:
+    physics_rate_hz: 2000.0
+""")
+    values = load_parameter_file(path, "controller")
+    assert values == {"robot.m1": 20.0, "robot.m2": 45.0, "weights.W": 500.0}
+    config = ControllerConfig.from_parameters(values)
+    assert (config.robot.m1, config.robot.m2, config.weights.W) == (20.0, 45.0, 500.0)
+
+
+@pytest.mark.parametrize(("text", "name", "rule"), [
+    ("controller:\n  ros__parameters:\n    robot:\n      mass1: 3.0\n", "robot.mass1",
+     "unknown parameter"),
+    ("controller:\n  robot:\n    m1: 3.0\n", "controller", "ros__parameters"),
+    ("- 1\n- 2\n", None, "must map node names"),
+    ("controller: [1, 2\n", None, "not valid YAML"),
+    ("controller:\n  ros__parameters: [1, 2]\n", "controller.ros__parameters", "mapping"),
+])
+def test_bad_files(tmp_path, text, name, rule):
+    error = _error(load_parameter_file, _write(tmp_path, text), "controller")
+    assert rule in str(error)
+    if name is not None:
+        assert error.name == name
+
+
+def test_missing_file(tmp_path):
+    with pytest.raises(FileNotFoundError, match="does not exist"):
+        load_parameter_file(tmp_path / "absent.yaml")
+
+
+def test_schema_is_consistent():
+    names = [spec.name for spec in SCHEMA]
+    assert len(names) == len(set(names))
+    for spec in SCHEMA:
+        assert spec.description and spec.nodes
+        if spec.choices:
+            assert spec.default in spec.choices
+        if spec.min_value is not None and spec.kind == "double":
+            assert spec.default >= spec.min_value
