@@ -1,0 +1,1 @@
+"""Offline benchmarks (not collected by pytest): python -m benchmarks.offline."""
