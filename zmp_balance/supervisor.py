@@ -274,14 +274,18 @@ class Supervisor:
                 self.reference = self._clamp(self.zmp)
             self.mode = mode = Mode.ACTIVE
             self.last_tick = now
-        dt = now - self.last_tick
+        previous = self.last_tick
+        dt = now - previous
         if dt < 0.0:
             dt = 0.0
         self.last_tick = now
-        # Dead-reckon θ̇ with the command in force (reset by every fresh joint state).
-        u_prev1, u_prev2 = self.last_command
-        self._v1 += u_prev1 * dt
-        self._v2 += u_prev2 * dt
+        # Dead-reckon θ̇ with the command in force since the later of the last tick and the
+        # last joint state (which resets the estimate to the measurement).
+        since = now - (previous if previous > self.state_time else self.state_time)
+        if since > 0.0:
+            u_prev1, u_prev2 = self.last_command
+            self._v1 += u_prev1 * since
+            self._v2 += u_prev2 * since
         if now - self.state_time > self.timeout or now - self.zmp_time > self.timeout:
             if mode is not Mode.SAFE:
                 self.mode = Mode.SAFE
