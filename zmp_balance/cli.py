@@ -239,8 +239,9 @@ def _cmd_simulate(args: argparse.Namespace) -> dict[str, Any]:
                  f"plant, {controller} controller")
         payload["plot"] = str(plot_step_response(result, args.plot, title))
     if not args.json:
-        print(f"{args.reference} of {args.step:g} on the {args.plant} plant, {controller} "
-              f"controller, {args.duration:g} s")
+        unit = "m/s" if args.reference == "ramp" else "m"
+        print(f"{args.reference} of {args.step:g} {unit} on the {args.plant} plant, "
+              f"{controller} controller, {args.duration:g} s")
         for key, unit in (("zmp_final", "m"), ("rise_time", "s"), ("settling_time", "s"),
                           ("undershoot", "m"), ("theta1_peak", "rad"), ("theta2_peak", "rad"),
                           ("theta2_final", "rad"), ("tracking_error_max", "m"),
@@ -374,11 +375,17 @@ def _cmd_sensitivity(args: argparse.Namespace) -> dict[str, Any]:
     payload: dict[str, Any] = {"zero": q, "loops": loops,
                                "note": "S = 1 - T, T: p_ref -> p; loop broken at e = p_ref - p"}
     if args.plot:
+        from .comparison import direct_term_weights
+        from .params import LqWeights
         from .plots import plot_sensitivity
 
+        fast = direct_term_weights(robot, LqWeights(W=1000.0, Q_tilde=[1, 1, 0.01, 0.01, 5e4, 1],
+                                                    R_tilde=[1.0, 0.01]), 1e5)
         payload["plot"] = str(plot_sensitivity(
             [("one-mass LQ servo", designs["one-mass"]),
-             ("two-mass LQ servo (paper's weights)", designs["two-mass"])], args.plot, zero=q))
+             ("two-mass LQ servo (paper's weights)", designs["two-mass"]),
+             ("two-mass, qz=5e4, rho=1e5 (direct term penalised)",
+              two_mass_servo_design(robot, fast))], args.plot, zero=q))
     if not args.json:
         print(f"S = 1 - T (T: p_ref -> p), loop broken at the ZMP error; one-mass zero "
               f"sqrt(g/l1) = {q:.4f} rad/s")
@@ -388,7 +395,8 @@ def _cmd_sensitivity(args: argparse.Namespace) -> dict[str, Any]:
             print(f"  band [0, {loop['omega_max']:.3f}] peak {loop['band_peak_db']:.3f} dB -> "
                   f"waterbed bound {loop['waterbed_bound_db']:.3f} dB; Poisson integral at q: "
                   f"{loop['poisson_integral']:.3g} (pi log|S_ap(q)^-1| = {loop['poisson_rhs']:.3g})"
-                  f"; RHP zeros of T: {loop['closed_loop_rhp_zeros']}")
+                  f"; real RHP zeros of T: "
+                  f"{', '.join(f'{z:.4f}' for z in loop['closed_loop_rhp_zeros']) or 'none'}")
         if args.plot:
             print(f"plot: {payload['plot']}")
     return payload

@@ -129,9 +129,9 @@ def plot_sensitivity(designs: Sequence[tuple[str, LqDesign]], path: str | Path,
     ax.axhline(0.0, color="k", linewidth=0.8)
     if zero is not None:
         ax.axvline(zero, color="0.5", linestyle=":", linewidth=1.0)
-        ax.annotate(f"one-mass RHP zero {zero:.2f} rad/s", (zero, 0.03),
-                    xycoords=("data", "axes fraction"), rotation=90, ha="right", fontsize=8,
-                    color="0.35")
+        ax.annotate(f"one-mass RHP zero {zero:.2f} rad/s", (zero, 0.32),
+                    xycoords=("data", "axes fraction"), rotation=90, ha="right", va="bottom",
+                    fontsize=8, color="0.35")
     ax.set_xlim(*omega_range)
     ax.set_ylim(-60.0, 10.0)
     ax.set_xlabel("frequency ω [rad/s]")
