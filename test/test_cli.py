@@ -84,6 +84,8 @@ def test_simulate_json_defaults(capsys):
     assert 0.0 < payload["undershoot"] < 0.02
     assert payload["theta2_peak"] > 2.5 * payload["theta1_peak"]
     assert len(payload["u_peak"]) == 2
+    # The transient is over before the inputs reverse, within the first second.
+    assert 0.0 < payload["opposite_direction_until"] < min(payload["input_reversal_time"]) < 1.0
 
 
 def test_simulate_nonlinear_uses_the_control_rate_and_saturation(capsys, tmp_path):

@@ -194,7 +194,7 @@ def _print_design(payload: dict[str, Any], config) -> None:
 
 
 def _cmd_simulate(args: argparse.Namespace) -> dict[str, Any]:
-    from .comparison import physics_rate_for
+    from .comparison import input_reversal_time, physics_rate_for
     from .design import two_mass_servo_design
     from .simulation import Reference, simulate_linear, simulate_sampled
 
@@ -220,6 +220,12 @@ def _cmd_simulate(args: argparse.Namespace) -> dict[str, Any]:
                                "step": args.step, "duration": args.duration}
     if result.metrics is not None:
         payload.update(result.metrics.as_dict())
+        # When the ZMP is last on the wrong side of its start, and when each input first
+        # reverses: the paper's Fig. 7(d) explanation, in numbers.
+        wrong_side = result.t[(result.p - reference.offset) * math.copysign(1.0, args.step) < 0]
+        payload["opposite_direction_until"] = float(wrong_side.max()) if wrong_side.size else 0.0
+        payload["input_reversal_time"] = [input_reversal_time(result.t, result.u, j)
+                                          for j in range(result.u.shape[1])]
     else:
         error = result.p_ref - result.p
         payload.update({
@@ -244,12 +250,15 @@ def _cmd_simulate(args: argparse.Namespace) -> dict[str, Any]:
               f"{controller} controller, {args.duration:g} s")
         for key, unit in (("zmp_final", "m"), ("rise_time", "s"), ("settling_time", "s"),
                           ("undershoot", "m"), ("theta1_peak", "rad"), ("theta2_peak", "rad"),
-                          ("theta2_final", "rad"), ("tracking_error_max", "m"),
-                          ("tracking_error_rms", "m")):
+                          ("theta2_final", "rad"), ("opposite_direction_until", "s"),
+                          ("tracking_error_max", "m"), ("tracking_error_rms", "m")):
             if key in payload:
-                print(f"  {key:20s} {_fmt(payload[key], unit)}")
-        print(f"  {'u_peak':20s} [{_fmt(payload['u_peak'][0])}, {_fmt(payload['u_peak'][1])}] "
+                print(f"  {key:24s} {_fmt(payload[key], unit)}")
+        print(f"  {'u_peak':24s} [{_fmt(payload['u_peak'][0])}, {_fmt(payload['u_peak'][1])}] "
               f"rad/s^2")
+        if "input_reversal_time" in payload:
+            first, second = payload["input_reversal_time"]
+            print(f"  {'input_reversal_time':24s} [{_fmt(first)}, {_fmt(second)}] s")
         if args.plot:
             print(f"  plot: {payload['plot']}")
     return payload
