@@ -527,7 +527,8 @@ def _parser() -> _Parser:
     p.set_defaults(handler=_cmd_waterbed)
 
     p = sub.add_parser("sensitivity", parents=[common, params],
-                       help="|S(jw)| of the one-mass and two-mass LQ loops, waterbed check")
+                       help="|S(jw)| of the one-mass (diagonal weights on theta1, dtheta1, z) "
+                            "and two-mass LQ loops, waterbed check")
     p.add_argument("--plot", metavar="FILE.png", help="draw |S(jw)| to this PNG")
     p.set_defaults(handler=_cmd_sensitivity)
 
