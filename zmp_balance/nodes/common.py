@@ -237,6 +237,13 @@ def run(node_factory: Callable[[], Node], name: str, args: list[str] | None = No
     except ParameterError as error:
         _fatal(node, name, str(error))
         status = 2
+    except Exception:
+        # rclpy's signal handler shuts the context down while the executor may be taking a
+        # message; what that raises is part of shutting down, not a fault. Anything raised
+        # while ROS is still up is a bug and keeps its traceback.
+        if rclpy.ok():
+            raise
+        status = 0
     finally:
         if executor is not None:
             try:

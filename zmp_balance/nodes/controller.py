@@ -79,7 +79,12 @@ class ControllerNode(Node):
     def setup(self) -> None:
         values = read_parameters(self, CONTROLLER)
         config = ControllerConfig.from_parameters(values)
-        design = design_for(config)
+        try:
+            design = design_for(config)
+        except LqDesignError as error:
+            weights = {k: values[f"weights.{k}"] for k in ("W", "Q_tilde", "R_tilde")}
+            raise ParameterError("weights", weights, f"no LQ design ({config.design}): "
+                                                     f"{error}") from None
         declare_parameters(self, CONTROLLER, values, READ_ONLY)
         self._values = values
         self._config = config
