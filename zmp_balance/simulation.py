@@ -201,7 +201,12 @@ def simulate_sampled(design: LqDesign, robot: RobotParameters, reference: Refere
             raise ValueError(f"{name} = {value!r}: must be > 0")
     reference = reference or Reference()
     h = 1.0 / physics_rate_hz
-    control_every = max(1, round(physics_rate_hz / rate_hz))
+    ratio = physics_rate_hz / rate_hz
+    control_every = round(ratio)
+    if control_every < 1 or abs(ratio - control_every) > 1e-9 * ratio:
+        # Otherwise the controller would silently run at another rate than its gain's.
+        raise ValueError(f"physics_rate_hz = {physics_rate_hz!r} must be a whole multiple of "
+                         f"rate_hz = {rate_hz!r}")
     steps = round(duration * physics_rate_hz)
     controller = ServoController(design.K, limits)
     t = np.empty(steps + 1)
