@@ -611,3 +611,27 @@ def defaults(node: str) -> dict[str, Any]:
     """Default ``{name: value}`` for ``node``."""
     return {spec.name: spec.default for spec in specs_for(node)}
 
+
+
+def markdown_table() -> str:
+    """The README's parameter table, generated from :data:`SCHEMA` (a test keeps them equal)."""
+    order = (CONTROLLER, PLANT, SETPOINT)
+    lines = ["| parameter | default | nodes | description |", "| --- | --- | --- | --- |"]
+    for spec in SCHEMA:
+        default = spec.default
+        if isinstance(default, bool):
+            shown = str(default).lower()
+        elif isinstance(default, list | tuple):
+            shown = "[" + ", ".join(str(x) for x in default) + "]"
+        else:
+            shown = str(default)
+        nodes = ", ".join(n for n in order if n in spec.nodes)
+        description = spec.description.replace("|", "\\|")
+        if spec.choices:
+            description += f" (one of: {', '.join(spec.choices)})"
+        lines.append(f"| `{spec.name}` | `{shown}` | {nodes} | {description} |")
+    return "\n".join(lines)
+
+
+if __name__ == "__main__":
+    print(markdown_table())
