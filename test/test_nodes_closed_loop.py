@@ -50,7 +50,7 @@ def test_closed_loop_tracks_a_step_from_the_setpoint_node(launcher, observer):
     controller = launcher.start("controller")
     live = [plant, controller]
     commands.wait_for(count=20, processes=live, what="the loop to be live")
-    start = zmp.latest().point.x
+    start = zmp.wait_for(count=20, processes=live)[-1][1].point.x
     assert abs(start) < 1e-3, "the loop must start from the upright rest"
 
     setpoint = launcher.start("setpoint")  # config: profile constant, value 0.1

@@ -15,6 +15,7 @@ from __future__ import annotations
 import array
 import math
 import os
+import signal
 import sys
 from collections.abc import Callable, Iterable, Mapping
 from typing import Any
@@ -26,6 +27,7 @@ from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.signals import SignalHandlerOptions
 
 from zmp_balance.design import LqDesignError
 from zmp_balance.params import (
@@ -206,15 +208,39 @@ def _fatal(node: Node | None, name: str, message: str) -> None:
     logger.fatal(message)
 
 
+class _StopRequest:
+    """SIGINT/SIGTERM handler: sets a flag and wakes the executor through a guard condition.
+
+    Nothing is raised asynchronously (a KeyboardInterrupt can land inside rclpy and leave
+    half-built objects that complain at exit); the spin loop sees the flag and returns.
+    """
+
+    def __init__(self) -> None:
+        self.requested = False
+        self.guard = None
+
+    def __call__(self, signum: int, frame: Any) -> None:
+        self.requested = True
+        if self.guard is not None:
+            self.guard.trigger()
+
+
 def run(node_factory: Callable[[], Node], name: str, args: list[str] | None = None) -> int:
     """Init, build (``node_factory()`` then ``node.setup()``), spin, and shut down cleanly.
 
-    Returns the exit status: 0 after SIGINT/SIGTERM or a normal shutdown, 2 when the node's
-    parameters (or the LQ design they give) are invalid, 1 when ROS could not start; in the
-    last two cases one line on stderr says why, with no traceback.
+    Returns the exit status: 0 after SIGINT/SIGTERM (the spin loop stops after the callback in
+    progress, then the node is destroyed and ROS shut down, in that order); 2 when
+    the node's parameters (or the LQ design they give) are invalid, 1 when ROS could not
+    start; in the last two cases one line on stderr says why, with no traceback.
     """
     try:
-        rclpy.init(args=args)
+        # Our own SIGINT/SIGTERM handling, not rclpy's: rclpy's handler shuts the context down
+        # from another thread while the executor may be taking a message, which raised a
+        # RuntimeError or crashed (SIGSEGV) in about 1 of 6 stops here.
+        rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+        stop = _StopRequest()
+        signal.signal(signal.SIGINT, stop)  # also when started with SIGINT ignored (&)
+        signal.signal(signal.SIGTERM, stop)
     except Exception as error:  # e.g. an unreadable --params-file: rcl says why in one line
         first = str(error).strip().splitlines()[0] if str(error).strip() else type(error).__name__
         print(f"[FATAL] [{name}]: could not start ROS: {first}", file=sys.stderr)
@@ -231,24 +257,21 @@ def run(node_factory: Callable[[], Node], name: str, args: list[str] | None = No
             return 2
         executor = make_executor()
         executor.add_node(node)
-        executor.spin()
+        stop.guard = node.create_guard_condition(lambda: None)
+        while not stop.requested and rclpy.ok():
+            executor.spin_once()
     except (KeyboardInterrupt, ExternalShutdownException):
         status = 0
     except ParameterError as error:
         _fatal(node, name, str(error))
         status = 2
-    except Exception:
-        # rclpy's signal handler shuts the context down while the executor may be taking a
-        # message; what that raises is part of shutting down, not a fault. Anything raised
-        # while ROS is still up is a bug and keeps its traceback.
-        if rclpy.ok():
-            raise
-        status = 0
     finally:
+        signal.signal(signal.SIGINT, signal.SIG_IGN)  # a second Ctrl-C must not break cleanup
+        signal.signal(signal.SIGTERM, signal.SIG_IGN)
         if executor is not None:
             try:
                 executor.shutdown()
-            except Exception:  # the context may already be shut down by the signal handler
+            except Exception:  # best effort: the context may already be shut down
                 pass
         if node is not None:
             node.destroy_node()
