@@ -14,7 +14,6 @@ from __future__ import annotations
 
 import array
 import math
-import os
 import signal
 import sys
 from collections.abc import Callable, Iterable, Mapping
@@ -187,19 +186,14 @@ def declare_parameters(node: Node, node_name: str, values: Mapping[str, Any],
 # --------------------------------------------------------------------------------------------
 # Executors and main()
 
-EXECUTOR_ENV = "ZMP_BALANCE_EXECUTOR"
+def make_executor() -> SingleThreadedExecutor:
+    """rclpy's SingleThreadedExecutor: one thread, callbacks never overlap.
 
-
-def make_executor(kind: str | None = None):
-    """``single`` (rclpy's SingleThreadedExecutor, the default) or ``events``
-    (rclpy.experimental.EventsExecutor); ``$ZMP_BALANCE_EXECUTOR`` chooses when not given."""
-    kind = (kind or os.environ.get(EXECUTOR_ENV) or "single").strip().lower()
-    if kind == "events":
-        from rclpy.experimental import EventsExecutor
-
-        return EventsExecutor()
-    if kind != "single":
-        raise ParameterError(EXECUTOR_ENV, kind, "must be 'single' or 'events'")
+    Measured here (rclpy 7.1.6): the controller at 500 Hz with 1 kHz joint_states and
+    zmp/measured takes ~59 % of a core. rclpy.experimental.EventsExecutor spun at 100 % of a
+    core even for the 20 Hz setpoint node, did not stop on SIGINT and has no guard conditions,
+    so it is not offered.
+    """
     return SingleThreadedExecutor()
 
 
