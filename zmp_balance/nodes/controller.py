@@ -8,8 +8,11 @@ Subscribes (relative names, so namespaces and remapping work):
 Publishes:
   ``joint_acceleration_command`` (std_msgs/Float64MultiArray, data = [θ̈1, θ̈2] in
   ``joint_names`` order, rad/s², reliable depth 1), like a ros2_control forward command
-  controller on acceleration interfaces; ``diagnostics`` (diagnostic_msgs/DiagnosticArray,
-  reliable depth 10) at ``diagnostics_rate_hz``.
+  controller on acceleration interfaces; ``layout.dim[0].label`` is ``joints@<sec>.<nanosec>``,
+  the header stamp of the joint_states sample the command was computed from (its age; the
+  benchmarks' latency correlation; forward command controllers read only ``data``);
+  ``diagnostics`` (diagnostic_msgs/DiagnosticArray, reliable depth 10) at
+  ``diagnostics_rate_hz``.
 
 ``loop_mode: timer`` computes u = −K x at ``control_rate_hz``; ``on_state`` in each joint_states
 callback (a watchdog timer at 4/state_timeout Hz then covers a lost stream). Nothing is
@@ -101,6 +104,7 @@ class ControllerNode(Node):
 
         self._cmd = Float64MultiArray()
         self._cmd.layout.dim = [MultiArrayDimension(label="joints", size=2, stride=2)]
+        self._cmd_dim = self._cmd.layout.dim[0]  # label: stamp of the joint state used
         self._cmd.data = [0.0, 0.0]
         self._cmd_data = self._cmd.data  # array('d'): written in place each tick
         self._cmd_pub = self.create_publisher(Float64MultiArray, "joint_acceleration_command",
@@ -133,7 +137,10 @@ class ControllerNode(Node):
                        f"ignored a joint_states message ({rejection.value}: "
                        f"{self._sup.reader.last_detail}); "
                        f"{self._sup.counters.joint_state_rejected[rejection.value]} so far")
-        elif self._on_state:
+            return
+        stamp = msg.header.stamp
+        self._cmd_dim.label = f"joints@{stamp.sec}.{stamp.nanosec:09d}"
+        if self._on_state:
             self._tick()
 
     def _on_zmp(self, msg: PointStamped) -> None:
