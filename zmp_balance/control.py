@@ -54,10 +54,12 @@ class ServoController:
     computes the command from the updated state. Swap gains atomically with ``set_gain``.
     """
 
-    __slots__ = ("_k", "_limits", "v", "z")
+    __slots__ = ("_k", "_limits", "anti_windup", "v", "z")
 
-    def __init__(self, gain: np.ndarray, limits: Sequence[float] = (math.inf, math.inf)) -> None:
+    def __init__(self, gain: np.ndarray, limits: Sequence[float] = (math.inf, math.inf),
+                 anti_windup: bool = True) -> None:
         self._k = _check_gain(gain)
+        self.anti_windup = bool(anti_windup)  # False only to show what windup does (tests)
         self._limits = (float(limits[0]), float(limits[1])) if all(
             math.isinf(x) for x in limits) else _check_limits(limits)
         self.z = 0.0
@@ -112,16 +114,20 @@ class ServoController:
             v_new = v + dt * theta2
             u1, u2 = self.law(theta1, theta2, dtheta1, dtheta2, z_new, v_new)
             integrating = True
-            if abs(u1) > lim1 or abs(u2) > lim2:
+            # "not <=" is also true for NaN: a law that overflowed never moves the integrators.
+            if self.anti_windup and not (abs(u1) <= lim1 and abs(u2) <= lim2):
                 # Anti-windup: keep the old integrators if integrating pushes a saturated
                 # input further past its limit.
                 h1, h2 = self.law(theta1, theta2, dtheta1, dtheta2, z, v)
-                if (abs(u1) > lim1 and abs(u1) > abs(h1)) or (abs(u2) > lim2 and abs(u2) > abs(h2)):
+                if not (abs(u1) <= max(lim1, abs(h1)) and abs(u2) <= max(lim2, abs(h2))):
                     u1, u2 = h1, h2
                     integrating = False
+            if integrating and not (math.isfinite(z_new) and math.isfinite(v_new)):
+                u1, u2 = self.law(theta1, theta2, dtheta1, dtheta2, z, v)
+                integrating = False
             if integrating:
                 self.z, self.v = z_new, v_new
-        saturated = abs(u1) > lim1 or abs(u2) > lim2
+        saturated = not (abs(u1) <= lim1 and abs(u2) <= lim2)  # NaN counts as saturated
         u1 = lim1 if u1 > lim1 else (-lim1 if u1 < -lim1 else u1)
         u2 = lim2 if u2 > lim2 else (-lim2 if u2 < -lim2 else u2)
         return ControlOutput(u1, u2, saturated, integrating)
