@@ -7,7 +7,10 @@
   is ignored and counted when a name is missing (``missing_joint``), ``position`` or
   ``velocity`` does not have one entry per name (``length_mismatch``; an empty ``velocity`` is
   one), or a value of one of our joints is NaN/inf (``non_finite``; other joints' values are
-  not read, so a bad finger sensor does not stop the balance controller).
+  not read, so a bad finger sensor does not stop the balance controller) or beyond what a
+  joint can report (``out_of_range``: |θ| > MAX_JOINT_ANGLE or |θ̇| > MAX_JOINT_RATE; one
+  such sample would otherwise wind v = ∫θ2 dt up so far that the command sat at its limit for
+  good).
 * **Measured ZMP and reference.** Non-finite → ignored and counted. References are clamped to
   ``support_interval`` shrunk by ``reference_margin`` (counted). Before any reference arrives
   the controller holds the first measured ZMP (clamped) as reference: starting up moves nothing.
@@ -41,6 +44,8 @@ from .control import ServoController, rest_command
 from .params import ControllerConfig
 
 __all__ = [
+    "MAX_JOINT_ANGLE",
+    "MAX_JOINT_RATE",
     "JointStateReader",
     "LoopStats",
     "Mode",
@@ -49,6 +54,13 @@ __all__ = [
     "SupervisorCounters",
     "Throttle",
 ]
+
+
+MAX_JOINT_ANGLE = math.pi
+"""Largest |joint angle| [rad] accepted: a link half a turn from upright is no standing robot."""
+
+MAX_JOINT_RATE = 100.0
+"""Largest |joint rate| [rad/s] accepted (about 950 rpm, beyond any humanoid's joints)."""
 
 
 class Mode(StrEnum):
@@ -66,6 +78,7 @@ class Rejection(StrEnum):
     NON_FINITE = "non_finite"
     MISSING_JOINT = "missing_joint"
     LENGTH_MISMATCH = "length_mismatch"
+    OUT_OF_RANGE = "out_of_range"
 
 
 class JointStateReader:
@@ -106,6 +119,12 @@ class JointStateReader:
             self.last_detail = (f"{self.joint_names}: position [{t1}, {t2}], "
                                 f"velocity [{w1}, {w2}]")
             return Rejection.NON_FINITE
+        if not (abs(t1) <= MAX_JOINT_ANGLE and abs(t2) <= MAX_JOINT_ANGLE
+                and abs(w1) <= MAX_JOINT_RATE and abs(w2) <= MAX_JOINT_RATE):
+            self.last_detail = (f"{self.joint_names}: position [{t1}, {t2}] rad, velocity "
+                                f"[{w1}, {w2}] rad/s beyond {MAX_JOINT_ANGLE:.4g} rad or "
+                                f"{MAX_JOINT_RATE:g} rad/s")
+            return Rejection.OUT_OF_RANGE
         return t1, t2, w1, w2
 
 
