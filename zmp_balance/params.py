@@ -126,9 +126,8 @@ def parse_weight_matrix(name: str, value: Any, size: int, *, positive_definite: 
 
     The result is symmetric and positive semidefinite (definite if asked), else ParameterError.
     """
-    array = np.asarray(value, dtype=float) if not isinstance(value, np.ndarray) else value
     try:
-        array = np.array(array, dtype=float)
+        array = np.array(value, dtype=float)
     except (TypeError, ValueError):
         raise ParameterError(name, value, "must be a list of numbers") from None
     if array.ndim == 2:
