@@ -8,8 +8,8 @@ and messages (never a fixed sleep as readiness), collects messages, publishes, c
 and sets parameters. At teardown :class:`Launcher` stops every process with SIGINT, as ``ros2
 launch`` does, and asserts a clean exit: status 0 and no "Traceback" on stderr.
 
-Fixtures (import them into a test module, e.g. ``from ros_harness import launcher, observer``,
-or list the module in ``pytest_plugins``):
+Fixtures (bind them in a test module: ``launcher = ros_harness.launcher`` etc., which keeps
+ruff's F811 quiet, or list the module in ``pytest_plugins``):
 
 * ``domain_id`` (module): this module's ROS_DOMAIN_ID (:func:`domain_id_for`).
 * ``observer`` (function): an :class:`Observer` on that domain.
