@@ -11,6 +11,7 @@ Units are SI (REP 103): kg, m, s, rad, rad/s, rad/s^2, Hz.
 
 from __future__ import annotations
 
+import difflib
 import math
 from collections.abc import Iterable, Mapping
 from dataclasses import dataclass, field
@@ -352,6 +353,9 @@ def check_known(values: Iterable[str] | Mapping[str, Any]) -> None:
     for name, value in items:
         if name not in SCHEMA_BY_NAME and name not in ROS_BUILTIN_PARAMETERS:
             close = [s.name for s in SCHEMA if s.name.split(".")[-1] == name.split(".")[-1]]
+            if not close:  # a typo: the closest name, ignoring case
+                lower = {known.lower(): known for known in SCHEMA_BY_NAME}
+                close = [lower[m] for m in difflib.get_close_matches(name.lower(), lower, 1, 0.8)]
             hint = f" (did you mean '{close[0]}'?)" if close else ""
             raise ParameterError(name, value, f"unknown parameter{hint}")
 
