@@ -24,6 +24,7 @@ import time
 from typing import Any
 
 from geometry_msgs.msg import PointStamped
+from rcl_interfaces.msg import SetParametersResult
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Bool, Float64MultiArray
@@ -35,10 +36,11 @@ from zmp_balance.nodes.common import (
     SENSOR_PUBLISH_QOS,
     SENSOR_SUBSCRIBE_QOS,
     declare_parameters,
+    plain,
     read_parameters,
     run,
 )
-from zmp_balance.params import PLANT, PlantConfig
+from zmp_balance.params import PLANT, ParameterError, PlantConfig
 from zmp_balance.plant import PlantSimulator
 from zmp_balance.supervisor import Throttle
 
@@ -61,6 +63,7 @@ class PlantSimulatorNode(Node):
         values = read_parameters(self, PLANT)
         config = PlantConfig.from_parameters(values)
         declare_parameters(self, PLANT, values, READ_ONLY)
+        self._values = values
         self._config = config
         self._now = time.perf_counter
         self._plant = PlantSimulator(config, self._now())
@@ -85,6 +88,7 @@ class PlantSimulatorNode(Node):
         self.create_subscription(Float64MultiArray, "push", self._on_push, EVENT_QOS)
         self.create_service(Trigger, "~/push", self._on_push_service)
         self.create_timer(1.0 / config.publish_rate_hz, self._tick)
+        self.add_on_set_parameters_callback(self._validate_parameters)
         self.get_logger().info(
             f"simulating {list(config.joint_names)} at {config.physics_rate_hz:g} Hz "
             f"({config.zmp_model} ZMP), publishing at {config.publish_rate_hz:g} Hz; joints "
@@ -120,6 +124,16 @@ class PlantSimulatorNode(Node):
                             else f"push.impulse {values} is not 2 finite numbers")
         self.get_logger().info(f"~/push: {response.message}")
         return response
+
+    def _validate_parameters(self, parameters: list) -> SetParametersResult:
+        # The writable ones (push.impulse) obey the same rules as at start.
+        merged = {**self._values, **{p.name: plain(p.value) for p in parameters}}
+        try:
+            PlantConfig.from_parameters(merged)
+        except ParameterError as error:
+            return SetParametersResult(successful=False, reason=str(error))
+        self._values = merged
+        return SetParametersResult(successful=True)
 
     def _warn(self, key: str, message: str) -> None:
         if self._throttle.due(key, self._now()):
