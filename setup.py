@@ -35,6 +35,7 @@ setup(
             "plant_simulator = zmp_balance.nodes.plant_simulator:main",
             "setpoint = zmp_balance.nodes.setpoint:main",
             "zmp_analysis = zmp_balance.cli:main",
+            "demo = zmp_balance.nodes.demo:main",
         ],
     },
 )

@@ -17,7 +17,7 @@ import pytest
 from zmp_balance.processes import NodeProcess, dds_environment
 
 REPO = Path(__file__).resolve().parents[1]
-EXECUTABLES = ("controller", "plant_simulator", "setpoint", "zmp_analysis")
+EXECUTABLES = ("controller", "plant_simulator", "setpoint", "zmp_analysis", "demo")
 DOMAIN_ID = 41
 
 pytestmark = [pytest.mark.dds, pytest.mark.slow]

@@ -65,7 +65,7 @@ def test_nodes_are_exactly_the_installed_executables(launch_tree):
     nodes = _calls(launch_tree, "Node")
     executables = {ast.literal_eval(_keyword(n, "executable")) for n in nodes}
     packages = {ast.literal_eval(_keyword(n, "package")) for n in nodes}
-    installed = set(console_scripts()) - {"zmp_analysis"}
+    installed = set(console_scripts()) - {"zmp_analysis", "demo"}  # tools, not nodes
     assert executables == installed == {"controller", "plant_simulator", "setpoint"}
     assert packages == {"zmp_balance"}
     for node in nodes:  # node names match the /**/<name> sections of the config
@@ -93,7 +93,7 @@ def test_config_files_named_by_the_launch_file_exist_and_are_installed(launch_tr
 
 def test_console_scripts_resolve_to_functions():
     scripts = console_scripts()
-    assert set(scripts) == {"controller", "plant_simulator", "setpoint", "zmp_analysis"}
+    assert set(scripts) == {"controller", "plant_simulator", "setpoint", "zmp_analysis", "demo"}
     for name, target in scripts.items():
         module, function = target.split(":")
         assert callable(getattr(importlib.import_module(module), function)), name

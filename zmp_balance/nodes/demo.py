@@ -8,7 +8,8 @@ line, then stops everything with SIGINT and writes
 * ``step_response.png`` (Fig. 7 layout, from the recorded topics),
 * ``closed_loop.mcap`` (every topic, CDR, opens in Foxglove and PlotJuggler).
 
-Run: ``zmp_balance_demo [--step 0.1] [--hold 5] [--out results]``.
+Run: ``ros2 run zmp_balance demo [--step 0.1] [--hold 5] [--out results]`` (or
+``python -m zmp_balance.nodes.demo``; ``scripts/demo.sh`` sets up a venv and runs it).
 """
 
 from __future__ import annotations
@@ -180,7 +181,7 @@ def _step_time(recorder: Recorder, step: float, offset: float) -> float | None:
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="zmp_balance_demo", description=__doc__.split("\n")[0])
+    parser = argparse.ArgumentParser(prog="demo", description=__doc__.split("\n")[0])
     parser.add_argument("--step", type=float, default=0.1, help="ZMP step [m] (default 0.1)")
     parser.add_argument("--hold", type=float, default=5.0, help="seconds recorded after the step")
     parser.add_argument("--params", type=Path, default=None, help="ROS 2 parameter YAML")
@@ -193,11 +194,11 @@ def main(argv: list[str] | None = None) -> int:
     try:
         config = ControllerConfig.from_parameters(load_parameter_file(params_file, "controller"))
     except (ValueError, FileNotFoundError) as error:
-        print(f"zmp_balance_demo: {error}", file=sys.stderr)
+        print(f"demo: {error}", file=sys.stderr)
         return 2
     low, high = config.support_interval
     if not low + config.reference_margin <= args.step <= high - config.reference_margin:
-        print(f"zmp_balance_demo: --step {args.step} m is outside the support interval "
+        print(f"demo: --step {args.step} m is outside the support interval "
               f"[{low}, {high}] less the margin {config.reference_margin}", file=sys.stderr)
         return 2
     domain = args.domain_id if args.domain_id is not None else int(
@@ -220,7 +221,8 @@ def main(argv: list[str] | None = None) -> int:
         _wait(lambda: recorder.count["joint_acceleration_command"] > 10, 30.0,
               "the controller's first commands", processes)
         print("loop is live: plant_simulator and controller are talking; starting setpoint")
-        setpoint = NodeProcess("setpoint", [*common, "-p", "profile:=step", "-p",
+        # No params file here: its /**/setpoint section would win over these -p overrides.
+        setpoint = NodeProcess("setpoint", ["-p", "profile:=step", "-p",
                                             f"amplitude:={args.step}", "-p", "offset:=0.0", "-p",
                                             "step_time:=1.0"], env, logs).start()
         processes.append(setpoint)
@@ -248,7 +250,7 @@ def main(argv: list[str] | None = None) -> int:
         if interactive:
             print()
     except (RuntimeError, TimeoutError) as error:
-        print(f"\nzmp_balance_demo: {error}", file=sys.stderr)
+        print(f"\ndemo: {error}", file=sys.stderr)
         status = 1
     finally:
         for proc in reversed(processes):
