@@ -50,9 +50,18 @@ def test_from_config_and_validation():
     profile = ReferenceProfile.from_config(config)
     assert profile(0.5) == pytest.approx(0.02)
     assert not profile.outside(config.support_interval)
-    with pytest.raises(ParameterError, match="'profile' = 'ramp'"):
-        ReferenceProfile("ramp")
+    with pytest.raises(ParameterError, match="'profile' = 'triangle'"):
+        ReferenceProfile("triangle")
     with pytest.raises(ParameterError, match="'period'"):
         ReferenceProfile("sine", period=0.0)
     with pytest.raises(ParameterError, match="'amplitude'"):
         ReferenceProfile("sine", amplitude=math.nan)
+
+
+def test_ramp_profile_for_simulations():
+    ramp = ReferenceProfile("ramp", amplitude=0.02, offset=0.01, step_time=1.0)
+    assert ramp(0.5) == pytest.approx(0.01)
+    assert ramp(3.0) == pytest.approx(0.01 + 0.02 * 2.0)
+    assert ramp.outside((-0.05, 0.2))  # it runs off any foot eventually
+    with pytest.raises(ParameterError, match="'profile' = 'ramp'"):
+        SetpointConfig.from_parameters({"profile": "ramp"})  # the node does not offer it

@@ -133,7 +133,7 @@ def test_ramp_and_sine_references(design):
     assert abs(error[-1] - error[-2000]) < 1e-4
     sine = simulate_linear(design, Reference("sine", 0.05, period=20.0), duration=20.0)
     assert np.max(np.abs(sine.p_ref - sine.p)[sine.t > 5.0]) < 0.02
-    with pytest.raises(ValueError, match="kind"):
-        Reference("square")
+    with pytest.raises(ValueError, match="profile"):
+        Reference("triangle")
     with pytest.raises(ValueError, match="duration"):
         simulate_linear(design, duration=0.0)

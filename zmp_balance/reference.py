@@ -1,9 +1,12 @@
-"""ZMP reference profiles p_ref(t) for the ``setpoint`` node (ROS-free).
+"""ZMP reference profiles p_ref(t) for the ``setpoint`` node and the simulations (ROS-free).
 
-Four profiles, t in seconds since the publisher started, values in m along x of ``frame_id``:
+Five profiles, t in seconds since the publisher (or simulation) started, values in m along x of
+``frame_id``:
 
 * ``constant``: p_ref = value.
 * ``step``:     p_ref = offset before ``step_time``, offset + amplitude from then on.
+* ``ramp``:     p_ref = offset + amplitude · max(0, t − step_time) (amplitude in m/s; for
+  simulations: the setpoint node does not offer it, a ramp would run off the foot).
 * ``square``:   p_ref = offset + amplitude for the first half of each period, offset − amplitude
   for the second half (the sign of sin(2π t / period), +1 at the switching instants).
 * ``sine``:     p_ref = offset + amplitude sin(2π t / period).
@@ -22,7 +25,7 @@ from .params import ParameterError, SetpointConfig
 
 __all__ = ["PROFILES", "ReferenceProfile"]
 
-PROFILES = ("constant", "step", "square", "sine")
+PROFILES = ("constant", "step", "ramp", "square", "sine")
 
 
 @dataclass(frozen=True)
@@ -30,11 +33,11 @@ class ReferenceProfile:
     """p_ref(t) [m]; see the module docstring for each ``kind``."""
 
     kind: str = "constant"
-    value: float = 0.0
     amplitude: float = 0.1
     offset: float = 0.0
+    step_time: float = 0.0
     period: float = 4.0
-    step_time: float = 1.0
+    value: float = 0.0
 
     def __post_init__(self) -> None:
         if self.kind not in PROFILES:
@@ -61,6 +64,8 @@ class ReferenceProfile:
             return self.value
         if kind == "step":
             return self.offset + (self.amplitude if t >= self.step_time else 0.0)
+        if kind == "ramp":
+            return self.offset + self.amplitude * max(0.0, t - self.step_time)
         phase = (t / self.period) % 1.0
         if kind == "square":
             return self.offset + (self.amplitude if phase < 0.5 else -self.amplitude)
@@ -73,6 +78,10 @@ class ReferenceProfile:
         if self.kind == "step":
             end = self.offset + self.amplitude
             return min(self.offset, end), max(self.offset, end)
+        if self.kind == "ramp":
+            if self.amplitude == 0.0:
+                return self.offset, self.offset
+            return (-math.inf, self.offset) if self.amplitude < 0 else (self.offset, math.inf)
         spread = abs(self.amplitude)
         return self.offset - spread, self.offset + spread
 

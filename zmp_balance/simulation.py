@@ -23,6 +23,7 @@ from .control import ServoController
 from .design import LqDesign
 from .model import linear_zmp, nonlinear_zmp
 from .params import RobotParameters
+from .reference import ReferenceProfile
 
 __all__ = [
     "Reference",
@@ -34,32 +35,12 @@ __all__ = [
 ]
 
 
-@dataclass(frozen=True)
-class Reference:
-    """A ZMP reference p_ref(t) [m]: 'step' (offset + amplitude from t0), 'ramp' (slope
-    amplitude [m/s] from t0), 'sine' (offset + amplitude sin(2π t / period))."""
+Reference = ReferenceProfile
+"""p_ref(t): the setpoint node's profiles, e.g. ``Reference("step", 0.1)`` (step of 0.1 m at
+``step_time``), ``Reference("ramp", 0.02)``, ``Reference("sine", 0.05, period=20.0)``."""
 
-    kind: str = "step"
-    amplitude: float = 0.1
-    offset: float = 0.0
-    t0: float = 0.0
-    period: float = 2.0
-
-    def __post_init__(self) -> None:
-        if self.kind not in ("step", "ramp", "sine"):
-            raise ValueError(f"reference kind = {self.kind!r}: must be step, ramp or sine")
-        for name in ("amplitude", "offset", "t0", "period"):
-            if not math.isfinite(getattr(self, name)):
-                raise ValueError(f"reference {name} = {getattr(self, name)!r}: must be finite")
-        if self.period <= 0.0:
-            raise ValueError(f"reference period = {self.period!r}: must be > 0")
-
-    def __call__(self, t: float) -> float:
-        if self.kind == "step":
-            return self.offset + (self.amplitude if t >= self.t0 else 0.0)
-        if self.kind == "ramp":
-            return self.offset + self.amplitude * max(0.0, t - self.t0)
-        return self.offset + self.amplitude * math.sin(2.0 * math.pi * t / self.period)
+DEFAULT_STEP = ReferenceProfile("step", amplitude=0.1, step_time=0.0)
+"""The paper's reference: a 0.1 m step at t = 0."""
 
 
 @dataclass(frozen=True)
@@ -144,17 +125,18 @@ def step_metrics(t: np.ndarray, p: np.ndarray, theta: np.ndarray, u: np.ndarray,
     )
 
 
-def _metrics_for(reference: Reference, t, p, theta, u) -> StepMetrics | None:
+def _metrics_for(reference: ReferenceProfile, t, p, theta, u) -> StepMetrics | None:
     if reference.kind != "step" or reference.amplitude == 0.0:
         return None
-    return step_metrics(t, p, theta, u, reference.amplitude, reference.offset, reference.t0)
+    return step_metrics(t, p, theta, u, reference.amplitude, reference.offset,
+                        reference.step_time)
 
 
-def simulate_linear(design: LqDesign, reference: Reference | None = None, duration: float = 5.0,
-                    dt: float = 1e-3) -> SimulationResult:
+def simulate_linear(design: LqDesign, reference: ReferenceProfile | None = None,
+                    duration: float = 5.0, dt: float = 1e-3) -> SimulationResult:
     """Linear plant, continuous controller u = −K x (for a discrete design, K is used as if it
     were continuous). Exact between samples for a reference held per sample."""
-    reference = reference or Reference()
+    reference = reference or DEFAULT_STEP
     if not (math.isfinite(duration) and duration > 0.0):
         raise ValueError(f"duration = {duration!r}: must be > 0 s")
     if not (math.isfinite(dt) and 0.0 < dt <= duration):
@@ -182,8 +164,9 @@ def simulate_linear(design: LqDesign, reference: Reference | None = None, durati
     return result
 
 
-def simulate_sampled(design: LqDesign, robot: RobotParameters, reference: Reference | None = None,
-                     duration: float = 5.0, rate_hz: float = 1000.0,
+def simulate_sampled(design: LqDesign, robot: RobotParameters,
+                     reference: ReferenceProfile | None = None, duration: float = 5.0,
+                     rate_hz: float = 1000.0,
                      physics_rate_hz: float = 1000.0,
                      zmp_model: str = "nonlinear",
                      limits: tuple[float, float] = (math.inf, math.inf),
@@ -199,7 +182,7 @@ def simulate_sampled(design: LqDesign, robot: RobotParameters, reference: Refere
                         ("duration", duration)):
         if not (math.isfinite(value) and value > 0.0):
             raise ValueError(f"{name} = {value!r}: must be > 0")
-    reference = reference or Reference()
+    reference = reference or DEFAULT_STEP
     h = 1.0 / physics_rate_hz
     ratio = physics_rate_hz / rate_hz
     control_every = round(ratio)
