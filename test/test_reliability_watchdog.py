@@ -1,0 +1,193 @@
+"""Stale data over DDS: a relay between plant and controller stops forwarding the joint states
+(or the measured ZMP) and then resumes. The controller enters safe mode within state_timeout
+(diagnostics ERROR, integrators frozen), damps the joints to rest, and on resume blends back
+into the LQ command without a jump. ROS_DOMAIN_ID 52."""
+
+from __future__ import annotations
+
+import itertools
+import math
+import time
+
+import numpy as np
+import pytest
+import ros_harness
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
+from geometry_msgs.msg import PointStamped
+from reliability_support import (
+    LIMITS,
+    PLANT_UPSTREAM,
+    assert_commands_safe,
+    set_forwarding,
+    start_relay,
+)
+from ros_harness import diagnostic_values, parse_gain
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64MultiArray
+
+pytestmark = [pytest.mark.dds, pytest.mark.slow]
+launcher = ros_harness.launcher
+observer = ros_harness.observer
+
+STATE_TIMEOUT = 0.2  # not the default 0.1: a loaded machine can starve a process that long
+BLEND = 0.5
+DAMPING = 4.0
+RATE = 500.0
+DIAG_PERIOD = 0.1
+LATE = 5.0
+"""Loosest tick spacing assumed, in control periods (the machine is shared: ticks run late)."""
+
+
+@pytest.fixture(scope="module")
+def domain_id() -> int:
+    return 52
+
+
+def point(x: float) -> PointStamped:
+    msg = PointStamped()
+    msg.header.frame_id = "base_footprint"
+    msg.point.x = x
+    return msg
+
+
+def _level(msg) -> int:
+    level = msg.status[0].level
+    return level[0] if isinstance(level, bytes) else int(level)
+
+
+def _start(launcher, observer):
+    commands = observer.collect(Float64MultiArray, "joint_acceleration_command")
+    states = observer.collect(JointState, "upstream/joint_states")  # the plant's own output
+    zmp = observer.collect(PointStamped, "upstream/zmp/measured")
+    diagnostics = observer.collect(DiagnosticArray, "diagnostics")
+    plant = launcher.start("plant_simulator", *PLANT_UPSTREAM,
+                           parameters={"publish_rate_hz": 500.0})
+    relay = start_relay(launcher)
+    controller = launcher.start("controller", parameters={
+        "diagnostics_rate_hz": 1.0 / DIAG_PERIOD, "resume_blend_time": BLEND,
+        "state_timeout": STATE_TIMEOUT, "safe_mode_damping": DAMPING, "control_rate_hz": RATE})
+    live = [plant, relay, controller]
+    diagnostics.wait_for(lambda items: diagnostic_values(items[-1][1]).get("watchdog")
+                         == "active", processes=live, what="the loop to be active")
+    reference = observer.publisher(PointStamped, "zmp/reference", 10)
+    observer.wait_for_subscribers("zmp/reference", processes=live)
+    return commands, states, zmp, diagnostics, reference, live
+
+
+def _step_bound(gain: np.ndarray, rates: np.ndarray, accelerations: np.ndarray,
+                theta2_max: float, error_max: float) -> np.ndarray:
+    """Largest change of the command between two ticks during the blend, per joint.
+
+    u = h + α (L − h) with α = (t − t0)/T: one tick of spacing Δ changes u by
+    (Δ/T)|L − h| + α|ΔL| <= 2·lim·Δ/T + |ΔL| (h and L both within the limits), and the LQ
+    command L = −K x itself changes by |ΔL| <= Δ Σ_j |K_ij| max|ẋ_j| with ẋ = [θ̇1, θ̇2, θ̈1,
+    θ̈2, p_ref − p, θ2], measured over the window (θ̈ is the command, which the plant applies).
+    Δ is taken as LATE control periods, not one: ticks run late on a shared machine."""
+    delta = LATE / RATE
+    x_dot = np.array([rates[0], rates[1], accelerations[0], accelerations[1], error_max,
+                      theta2_max])
+    return 2.0 * np.array(LIMITS) * delta / BLEND + delta * np.abs(gain) @ x_dot
+
+
+def _rest_decay(v0: float, limit: float, duration: float) -> float:
+    """|v(duration)| of v' = clip(−DAMPING v, −limit, limit) from v0 (closed form)."""
+    v = abs(v0)
+    knee = limit / DAMPING  # above it the limit holds: v falls linearly at `limit`
+    if v > knee:
+        t_lin = (v - knee) / limit
+        if duration <= t_lin:
+            return v - limit * duration
+        v, duration = knee, duration - t_lin
+    return v * math.exp(-DAMPING * duration)
+
+
+@pytest.mark.parametrize("lane", ["joint_states", "zmp"])
+def test_stale_input_gives_safe_mode_and_a_bumpless_resume(launcher, observer, lane):
+    commands, states, zmp, diagnostics, reference, live = _start(launcher, observer)
+    gain = np.array(parse_gain(diagnostic_values(diagnostics.latest())["gain_K"]))
+    reference.publish(point(0.1))
+    time.sleep(0.6)
+    if lane == "zmp":
+        # A push just before the ZMP stops: the safe mode damps it out with the measured
+        # rates, leaving the joints at rest away from where the LQ law wants them, so the
+        # resume has a real gap to bridge. (Not with the joint states stopped: the LQ law then
+        # runs on the last state for state_timeout, and the dead-reckoned damping that follows
+        # cannot see a joint stopping at its limit; see docs/safety.md.)
+        push = observer.publisher(Float64MultiArray, "push", 10)
+        observer.wait_for_subscribers("push", processes=live)
+        pushed_at = time.monotonic()
+        push.publish(Float64MultiArray(data=[0.4, 1.2]))  # comes to rest within the limits
+        states.wait_for(lambda items: items[-1][0] > pushed_at
+                        and items[-1][1].velocity[1] > 0.8, processes=live, what="the push")
+        time.sleep(0.02)
+    baseline = diagnostic_values(diagnostics.latest())
+    set_forwarding(observer, lane, False, live)
+    t_off = time.monotonic()
+    safe = diagnostics.wait_for(lambda items: diagnostic_values(items[-1][1]).get("watchdog")
+                                == "safe", timeout=5.0, processes=live, what="safe mode")
+    t_safe = safe[-1][0]
+    assert t_safe - t_off < STATE_TIMEOUT + DIAG_PERIOD + 0.4, "safe mode came late"
+    assert _level(safe[-1][1]) == DiagnosticStatus.ERROR[0]
+    assert "safe mode" in safe[-1][1].status[0].message
+    reference.publish(point(-0.03))  # the reference moves while the data is stale
+    time.sleep(1.5)
+    t_on_request = time.monotonic()
+    set_forwarding(observer, lane, True, live)
+    resumed = diagnostics.wait_for(
+        lambda items: items[-1][0] > t_on_request + BLEND + 0.3
+        and diagnostic_values(items[-1][1]).get("watchdog") == "active",
+        timeout=5.0, processes=live, what="active again after the blend")
+    values = diagnostic_values(resumed[-1][1])
+    for key in ("safe_mode_entries", "resumes"):
+        assert int(values[key]) == int(baseline[key]) + 1, (key, values[key], baseline[key])
+    assert any(diagnostic_values(m).get("watchdog") == "resuming"
+               for t, m in resumed if t > t_on_request)
+
+    # Integrators frozen in safe mode: every safe-mode report shows the same z and v.
+    in_safe = [diagnostic_values(m) for t, m in resumed
+               if t_safe <= t < t_on_request and diagnostic_values(m)["watchdog"] == "safe"]
+    assert len(in_safe) >= 5
+    assert len({(v["integrator_z"], v["integrator_v"]) for v in in_safe}) == 1, in_safe
+
+    # Joints brought to rest: θ̈ = clip(−d θ̇) (dead-reckoned when the joint states are
+    # missing) makes each plant rate decay like v' = clip(−d v, ±lim): linearly while the
+    # limit holds, then like exp(−d t).
+    plant_states = [(t, m) for t, m in states.items() if t_off + 0.2 <= t <= t_on_request]
+    span = plant_states[-1][0] - plant_states[0][0]
+    for joint in (0, 1):
+        early = plant_states[0][1].velocity[joint]
+        late = abs(plant_states[-1][1].velocity[joint])
+        expected = _rest_decay(early, LIMITS[joint], span)
+        # Without joint states the rate is dead-reckoned from the commands sent: an open-loop
+        # estimate whose error (a few % of the rate, from command timing) is not damped.
+        slack = 0.05 * abs(early) if lane == "joint_states" else 0.0
+        assert late <= 3.0 * expected + slack + 2e-3, (joint, early, late, expected, span)
+    assert max(abs(v) for v in plant_states[0][1].velocity) > 0.02, "joints must be moving"
+
+    # Bumpless: no step across the resume larger than the blend allows.
+    window = [(t, list(m.data)) for t, m in commands.items()
+              if t_on_request - 0.05 <= t <= t_on_request + BLEND + 0.2]
+    steps = np.array([np.abs(np.subtract(b, a)) for (_, a), (_, b) in
+                      itertools.pairwise(window)])
+    moving = [(t, m) for t, m in states.items() if t_on_request - 0.05 <= t]
+    rates = np.max([np.abs(m.velocity) for _, m in moving], axis=0)
+    theta2 = max(abs(m.position[1]) for _, m in moving)
+    error = max(abs(-0.03 - m.point.x) for t, m in zmp.items() if t >= t_on_request - 0.05)
+    accelerations = np.max([np.abs(m.data) for t, m in commands.items()
+                            if t >= t_on_request - 0.05], axis=0)
+    bound = _step_bound(gain, rates, accelerations, theta2, error)
+    worst = steps.max(axis=0)
+    # The gap the blend bridges: the last safe command to the LQ command at the resume,
+    # u = clip(−K x) with the plant's state then and the integrators frozen in safe mode.
+    before = [u for t, u in window if t < t_on_request]
+    state = [m for t, m in states.items() if t <= t_on_request][-1]
+    frozen = in_safe[-1]
+    x = np.array([*state.position, *state.velocity, float(frozen["integrator_z"]),
+                  float(frozen["integrator_v"])])
+    lq = np.clip(-gain @ x, -np.array(LIMITS), np.array(LIMITS))
+    gap = np.abs(lq - before[-1])
+    print(f"lane {lane}: worst step {worst}, bound {bound}, gap {gap}, rates {rates}")
+    assert np.all(worst <= bound), (worst, bound)
+    if lane == "zmp":
+        assert np.max(gap / bound) > 2.0, "the resume must bridge a gap larger than the bound"
+    assert assert_commands_safe(commands.messages()) > 0
