@@ -1,0 +1,129 @@
+"""Process faults over DDS: the plant crashes and restarts under a running controller (safe
+mode, then resume and tracking again); the controller crashes and restarts under a running
+plant (the plant's command timeout brings the joints to rest, then the new controller takes
+over). ROS_DOMAIN_ID 53."""
+
+from __future__ import annotations
+
+import math
+import time
+
+import pytest
+import ros_harness
+from diagnostic_msgs.msg import DiagnosticArray
+from geometry_msgs.msg import PointStamped
+from reliability_support import assert_commands_safe, count_lines
+from ros_harness import diagnostic_values
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64MultiArray
+
+pytestmark = [pytest.mark.dds, pytest.mark.slow]
+launcher = ros_harness.launcher
+observer = ros_harness.observer
+
+STEP = 0.1
+COMMAND_TIMEOUT = 0.2
+TIMEOUT_DAMPING = 4.0
+LIMITS = (10.0, 30.0)
+
+
+@pytest.fixture(scope="module")
+def domain_id() -> int:
+    return 53
+
+
+def point(x: float) -> PointStamped:
+    msg = PointStamped()
+    msg.header.frame_id = "base_footprint"
+    msg.point.x = x
+    return msg
+
+
+def watchdog_is(state: str):
+    return lambda items: diagnostic_values(items[-1][1]).get("watchdog") == state
+
+
+def test_plant_restart_under_a_running_controller(launcher, observer):
+    diagnostics = observer.collect(DiagnosticArray, "diagnostics")
+    commands = observer.collect(Float64MultiArray, "joint_acceleration_command")
+    zmp = observer.collect(PointStamped, "zmp/measured")
+    first = launcher.start("plant_simulator", expect_failure=True)  # killed below
+    controller = launcher.start("controller", parameters={"diagnostics_rate_hz": 10.0})
+    diagnostics.wait_for(watchdog_is("active"), processes=[first, controller])
+    reference = observer.publisher(PointStamped, "zmp/reference", 10)
+    observer.wait_for_subscribers("zmp/reference", processes=[controller])
+    reference.publish(point(STEP))
+    time.sleep(1.0)
+
+    first.kill()  # SIGKILL: a crash, no goodbye on DDS
+    killed = time.monotonic()
+    safe = diagnostics.wait_for(lambda items: items[-1][0] > killed and watchdog_is("safe")(
+        items), timeout=5.0, processes=[controller], what="safe mode after the plant died")
+    assert safe[-1][0] - killed < 1.0
+    second = launcher.start("plant_simulator")
+    live = [second, controller]
+    restarted = time.monotonic()
+    diagnostics.wait_for(lambda items: items[-1][0] > restarted and watchdog_is("active")(
+        items), processes=live, what="active with the new plant")
+    values = diagnostic_values(diagnostics.latest())
+    assert int(values["safe_mode_entries"]) >= 1 and int(values["resumes"]) >= 1
+    # The new plant starts upright at rest; the loop tracks the reference on it again (after
+    # a large transient: the integrators resume with the old plant's values).
+    back = zmp.wait_for(lambda items: items[-1][0] > restarted + 8.0, timeout=20.0,
+                        processes=live)
+    final = [m.point.x for t, m in back if t > back[-1][0] - 0.3]
+    assert max(abs(x - STEP) for x in final) < 0.05 * STEP, final[-1]
+    assert assert_commands_safe(commands.messages()) > 100
+    assert "Traceback" not in controller.stderr
+
+
+def _rest_decay(v0: float, limit: float, duration: float) -> float:
+    """|v(duration)| of v' = clip(−d v, ±limit) from v0: linear at the limit, then exp(−d t)."""
+    v = abs(v0)
+    knee = limit / TIMEOUT_DAMPING
+    if v > knee:
+        t_lin = (v - knee) / limit
+        if duration <= t_lin:
+            return v - limit * duration
+        v, duration = knee, duration - t_lin
+    return v * math.exp(-TIMEOUT_DAMPING * duration)
+
+
+def test_controller_restart_under_a_running_plant(launcher, observer):
+    states = observer.collect(JointState, "joint_states")
+    zmp = observer.collect(PointStamped, "zmp/measured")
+    plant = launcher.start("plant_simulator")
+    first = launcher.start("controller", expect_failure=True)  # killed below
+    commands = observer.collect(Float64MultiArray, "joint_acceleration_command")
+    commands.wait_for(count=20, processes=[plant, first])
+    reference = observer.publisher(PointStamped, "zmp/reference", 10)
+    observer.wait_for_subscribers("zmp/reference", processes=[first])
+    reference.publish(point(STEP))
+    time.sleep(0.5)  # mid-transient: the joints are moving
+
+    first.kill()
+    killed = time.monotonic()
+    # The plant holds the last command for command_timeout, then θ̈ = clip(−d θ̇).
+    states.wait_for(lambda items: items[-1][0] > killed + 2.0, timeout=10.0, processes=[plant])
+    after = [(t, m) for t, m in states.items() if t > killed + COMMAND_TIMEOUT + 0.15]
+    t0, m0 = after[0]
+    t1, m1 = [(t, m) for t, m in after if t <= killed + 2.0][-1]
+    assert max(abs(v) for v in m0.velocity) > 0.01, "the test needs the joints moving"
+    for joint in (0, 1):
+        expected = _rest_decay(m0.velocity[joint], LIMITS[joint], t1 - t0)
+        assert abs(m1.velocity[joint]) <= 3.0 * expected + 1e-3, (joint, m0.velocity, m1.velocity)
+    assert count_lines(plant.stderr, f"no joint_acceleration_command for {COMMAND_TIMEOUT:g} s"
+                                     f": bringing the joints to rest") == 1
+
+    second = launcher.start("controller")
+    live = [plant, second]
+    restarted = time.monotonic()
+    commands.wait_for(lambda items: items[-1][0] > restarted, processes=live)
+    observer.wait_for_subscribers("zmp/reference", processes=live)
+    reference.publish(point(STEP))  # volatile topic: the new controller needs it again
+    back = zmp.wait_for(lambda items: items[-1][0] > restarted + 6.0, timeout=20.0,
+                        processes=live)
+    final = [m.point.x for t, m in back if t > back[-1][0] - 0.3]
+    assert max(abs(x - STEP) for x in final) < 0.05 * STEP, final[-1]
+    assert count_lines(plant.stderr, "joint_acceleration_command arriving: following it") == 2
+    assert assert_commands_safe(commands.messages()) > 100
