@@ -2,8 +2,8 @@
 bare relay in the controller's place, at several control rates.
 
 Run: ``python -m benchmarks.loop [--rates 200 500 1000 2000] [--duration 10] [--repeats 3]
-[--modes timer on_state] [--executor single|events] [--json FILE] [--quick]`` from the
-repository root (``python -m benchmarks`` runs this and the offline benchmark).
+[--nodes relay timer on_state] [--variant NAME:PARAM=VALUE,...] [--json FILE] [--quick]`` from
+the repository root (``python -m benchmarks`` runs this and the offline benchmark).
 
 Topology of every run (all processes with ``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST`` and a
 ``ROS_DOMAIN_ID`` of 70..79 of their own, a different one per run):
@@ -51,7 +51,7 @@ import sys
 import tempfile
 import time
 from collections.abc import Iterator, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -76,12 +76,13 @@ CLOCK_TICKS = os.sysconf("SC_CLK_TCK")
 # Processes
 
 
-def benchmark_environment(domain_id: int, executor: str) -> dict[str, str]:
+def benchmark_environment(domain_id: int, repo: Path = REPO,
+                          extra: dict[str, str] | None = None) -> dict[str, str]:
     env = dds_environment(domain_id)
     path = env.get("PYTHONPATH", "")
-    env["PYTHONPATH"] = str(REPO) + (os.pathsep + path if path else "")
-    env["ZMP_BALANCE_EXECUTOR"] = executor
+    env["PYTHONPATH"] = str(repo) + (os.pathsep + path if path else "")
     env.setdefault("RCUTILS_COLORIZED_OUTPUT", "0")
+    env.update(extra or {})
     return env
 
 
@@ -92,6 +93,8 @@ def _yaml_scalar(value) -> str:
 def write_overlay(path: Path, sections: dict[str, dict]) -> Path:
     lines = []
     for node, values in sections.items():
+        if not values:
+            continue
         lines += [f"/**/{node}:", "  ros__parameters:"]
         lines += [f"    {key}: {_yaml_scalar(value)}" for key, value in values.items()]
     path.write_text("\n".join(lines) + "\n")
@@ -123,38 +126,57 @@ def _wait_for_line(process: NodeProcess, text: str, timeout: float,
 
 
 @dataclass
+class Variant:
+    """A configuration of the whole loop: parameters for every node (``/**`` section: the
+    plant, the controller and the relay alike), environment, source tree."""
+
+    name: str = "default"
+    parameters: dict = field(default_factory=dict)
+    env: dict = field(default_factory=dict)
+    repo: Path = REPO
+    observer_priority: int = 0
+    """SCHED_FIFO priority of the observer (0: normal): give it the plant's, so that receive
+    times at the observer stand for the plant's."""
+
+
+@dataclass
 class RunSpec:
     node: str  # relay | timer | on_state
     rate_hz: float
     duration: float
     warmup: float
-    executor: str
     domain_id: int
     repeat: int
+    variant: Variant = field(default_factory=Variant)
 
 
 def run_once(spec: RunSpec, log_root: Path) -> dict:
     """Start plant, loop node and observer; measure over the window; stop; analyse."""
-    log_dir = log_root / f"r{spec.repeat}_{spec.node}_{spec.rate_hz:g}hz"
+    variant = spec.variant
+    log_dir = log_root / f"r{spec.repeat}_{variant.name}_{spec.node}_{spec.rate_hz:g}hz"
     log_dir.mkdir(parents=True, exist_ok=True)
-    env = benchmark_environment(spec.domain_id, spec.executor)
+    env = benchmark_environment(spec.domain_id, variant.repo, variant.env)
     rate = spec.rate_hz
     overlay = write_overlay(log_dir / "overlay.yaml", {
-        "plant_simulator": {"publish_rate_hz": rate, "physics_rate_hz": physics_rate_for(rate)},
+        "plant_simulator": {"publish_rate_hz": rate, "physics_rate_hz": physics_rate_for(rate),
+                            **variant.parameters},
         "controller": {"control_rate_hz": rate,
-                       "loop_mode": "on_state" if spec.node == "on_state" else "timer"},
+                       "loop_mode": "on_state" if spec.node == "on_state" else "timer",
+                       **variant.parameters},
+        "relay": dict(variant.parameters),
     })
     params = ["--params-file", str(CONFIG), "--params-file", str(overlay)]
     plant = NodeProcess("plant_simulator", params, env, log_dir)
     if spec.node == "relay":
-        loop = NodeProcess("relay", (), env, log_dir,
+        relay_args = ["--params-file", str(overlay)] if variant.parameters else []
+        loop = NodeProcess("relay", relay_args, env, log_dir,
                            executable=[sys.executable, "-m", "benchmarks.relay"])
     else:
         loop = NodeProcess("controller", params, env, log_dir)
     data_file = log_dir / "observer.npz"
     observer = NodeProcess("observer", (), env, log_dir,
                            executable=[sys.executable, "-m", "benchmarks.observer",
-                                       str(data_file)])
+                                       str(data_file), str(variant.observer_priority)])
     processes = [observer, loop, plant]
     try:
         plant.start()
@@ -183,7 +205,8 @@ def run_once(spec: RunSpec, log_root: Path) -> dict:
     cpu = {k: 100.0 * (cpu1[k] - cpu0[k]) / wall for k in cpu0}
     with np.load(data_file) as data:
         result = analyse(dict(data), rate, t0_wall, t1_wall)
-    result.update(node=spec.node, rate_hz=rate, repeat=spec.repeat, executor=spec.executor,
+    result.update(node=spec.node, rate_hz=rate, repeat=spec.repeat, variant=variant.name,
+                  variant_parameters=variant.parameters, variant_env=variant.env,
                   domain_id=spec.domain_id, duration_s=wall,
                   plant_publish_rate_hz=rate, plant_physics_rate_hz=physics_rate_for(rate),
                   cpu_percent=cpu["loop"], plant_cpu_percent=cpu["plant"],
@@ -296,23 +319,28 @@ def _domains() -> Iterator[int]:
 
 
 def run(rates: Sequence[float] = RATES, duration: float = 10.0, repeats: int = 3,
-        nodes: Sequence[str] = LOOP_NODES, executor: str = "single", warmup: float = 1.5,
-        log_dir: Path | None = None, progress=None) -> dict:
+        nodes: Sequence[str] = LOOP_NODES, variants: Sequence[Variant] = (Variant(),),
+        warmup: float = 1.5, log_dir: Path | None = None, progress=None) -> dict:
+    """Every (variant, rate, node) ``repeats`` times; the innermost loops vary fastest, so
+    each repeat is one pass over all of them (drifting load hits all alike)."""
     log_root = Path(log_dir or tempfile.mkdtemp(prefix="zmp_bench_loop_"))
     domains = _domains()
     runs = []
     for repeat in range(repeats):
         for rate in rates:
-            for node in nodes:
-                spec = RunSpec(node, float(rate), duration, warmup, executor, next(domains),
-                               repeat)
-                result = run_once(spec, log_root)
-                runs.append(result)
-                if progress:
-                    progress(result)
+            for variant in variants:
+                for node in nodes:
+                    spec = RunSpec(node, float(rate), duration, warmup, next(domains), repeat,
+                                   variant)
+                    result = run_once(spec, log_root)
+                    runs.append(result)
+                    if progress:
+                        progress(result)
     return {"runs": runs, "summary": summarise(runs), "log_dir": str(log_root),
             "settings": {"rates_hz": list(rates), "duration_s": duration, "repeats": repeats,
-                         "nodes": list(nodes), "executor": executor, "warmup_s": warmup}}
+                         "nodes": list(nodes), "warmup_s": warmup,
+                         "variants": [{"name": v.name, "parameters": v.parameters,
+                                       "env": v.env, "repo": str(v.repo)} for v in variants]}}
 
 
 def _median(values: list[float]) -> float:
@@ -327,17 +355,19 @@ def _spread(values: list[float]) -> list[float]:
 
 def summarise(runs: list[dict]) -> list[dict]:
     """One row per (rate, loop node): medians over repeats, spreads, ratios to the relay."""
-    relay = {(r["rate_hz"], r["repeat"]): r for r in runs if r["node"] == "relay"}
+    relay = {(r["variant"], r["rate_hz"], r["repeat"]): r for r in runs if r["node"] == "relay"}
     rows = []
-    keys = sorted({(r["rate_hz"], r["node"]) for r in runs},
-                  key=lambda k: (k[0], LOOP_NODES.index(k[1])))
-    for rate, node in keys:
-        group = [r for r in runs if r["rate_hz"] == rate and r["node"] == node]
+    variants = list(dict.fromkeys(r["variant"] for r in runs))
+    keys = sorted({(r["rate_hz"], r["variant"], r["node"]) for r in runs},
+                  key=lambda k: (k[0], variants.index(k[1]), LOOP_NODES.index(k[2])))
+    for rate, variant, node in keys:
+        group = [r for r in runs
+                 if r["rate_hz"] == rate and r["node"] == node and r["variant"] == variant]
 
         def pick(getter, group=group):
             return [getter(r) for r in group]
 
-        row = {"rate_hz": rate, "node": node, "repeats": len(group),
+        row = {"rate_hz": rate, "variant": variant, "node": node, "repeats": len(group),
                "plant_publish_rate_hz": group[0]["plant_publish_rate_hz"]}
         scalars = {
             "achieved_rate_hz": lambda r: r["achieved_rate_hz"],
@@ -358,7 +388,7 @@ def summarise(runs: list[dict]) -> list[dict]:
                           for q in ("p50", "p99", "max")}
             row[f"{block}_spread"] = {q: _spread(pick(lambda r, b=block, q=q: r[b][q]))
                                       for q in ("p50", "p99", "max")}
-        pairs = [(r, relay.get((rate, r["repeat"]))) for r in group]
+        pairs = [(r, relay.get((variant, rate, r["repeat"]))) for r in group]
         pairs = [(r, b) for r, b in pairs if b is not None]
         if pairs:
             row["relay_latency_us"] = {q: _median([b["latency_us"][q] for _, b in pairs])
@@ -394,7 +424,8 @@ def targets(summary: list[dict], rate_hz: float = TARGET_RATE) -> list[dict]:
                   ("cpu_ratio", row.get("cpu_ratio", math.nan), TARGETS["cpu_ratio"], "<=")]
         for name, value, limit, sense in checks:
             met = value >= limit if sense == ">=" else value <= limit
-            verdicts.append({"node": row["node"], "target": name, "value": value,
+            verdicts.append({"variant": row["variant"], "node": row["node"], "target": name,
+                             "value": value,
                              "limit": limit, "sense": sense, "met": bool(met)})
     return verdicts
 
@@ -409,13 +440,15 @@ def _range(spread: list[float], fmt: str) -> str:
 
 def markdown(results: dict) -> str:
     s = results["settings"]
-    lines = [f"Loop over DDS: {s['repeats']} repeat(s) × {s['duration_s']:g} s per rate and node, "
-             f"executor `{s['executor']}`; medians, [min–max over repeats]. Periods and jitter at "
-             f"the receiver (DDS receive time); sender = writer's source time.", "",
-             "| rate | node | achieved Hz | periods ±20 % (receiver) | sender ±20 % | "
+    variants = ", ".join(f"`{v['name']}` {v['parameters'] or ''}{v['env'] or ''}".strip()
+                         for v in s["variants"])
+    lines = [f"Loop over DDS: {s['repeats']} repeat(s) × {s['duration_s']:g} s per rate and node; "
+             f"variants {variants}; medians [min–max over repeats]. Periods and jitter at the "
+             f"receiver (DDS receive time); sender = the writer's source time.", "",
+             "| rate | variant | node | achieved Hz | periods ±20 % (receiver) | sender ±20 % | "
              "jitter p50/p99/max µs | latency p50/p99 µs | latency ratio p50/p99 | CPU % | "
              "CPU ratio |",
-             "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |"]
+             "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |"]
     for row in results["summary"]:
         j, lat = row["jitter_us"], row["latency_us"]
         ratio = "1 (floor)" if row["node"] == "relay" else (
@@ -424,7 +457,8 @@ def markdown(results: dict) -> str:
         cpu_ratio = "1 (floor)" if row["node"] == "relay" else (
             f"{_f(row.get('cpu_ratio'), '.2f')} [{_range(row['cpu_ratio_spread'], '.2f')}]")
         lines.append(
-            f"| {row['rate_hz']:g} Hz | {row['node']} | {_f(row['achieved_rate_hz'], '.1f')} | "
+            f"| {row['rate_hz']:g} Hz | {row['variant']} | {row['node']} | "
+            f"{_f(row['achieved_rate_hz'], '.1f')} | "
             f"{_f(100 * row['periods_within_20pct'], '.2f')} % "
             f"[{_range([100 * x for x in row['periods_within_20pct_spread']], '.2f')}] | "
             f"{_f(100 * row['sender_periods_within_20pct'], '.2f')} % | "
@@ -441,7 +475,8 @@ def markdown(results: dict) -> str:
                      else f"{v['value']:.2f}")
             limit = (f"{100 * v['limit']:.1f} %" if v["target"] == "periods_within_20pct"
                      else f"{v['limit']:.1f}")
-            lines.append(f"- {v['node']}: {v['target']} = {value} ({v['sense']} {limit}): {word}")
+            lines.append(f"- {v['variant']} {v['node']}: {v['target']} = {value} "
+                         f"({v['sense']} {limit}): {word}")
     return "\n".join(lines)
 
 
@@ -465,6 +500,21 @@ def machine() -> dict:
             "loadavg": loadavg()}
 
 
+def parse_variant(text: str) -> Variant:
+    """``name`` or ``name:param=value,param=value`` (values as YAML scalars)."""
+    import yaml
+
+    name, _, assignments = text.partition(":")
+    parameters = {}
+    for item in filter(None, assignments.split(",")):
+        key, sep, value = item.partition("=")
+        if not sep or not key.strip():
+            raise argparse.ArgumentTypeError(f"variant '{text}': expected PARAM=VALUE, got "
+                                             f"'{item}'")
+        parameters[key.strip()] = yaml.safe_load(value)
+    return Variant(name.strip() or "default", parameters)
+
+
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--rates", type=float, nargs="+", default=list(RATES),
                         help="control rates [Hz] (default: %(default)s)")
@@ -474,8 +524,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="repeats of each (rate, node), interleaved (default: %(default)s)")
     parser.add_argument("--nodes", nargs="+", default=list(LOOP_NODES), choices=LOOP_NODES,
                         help="loop nodes: the relay floor and the controller's loop modes")
-    parser.add_argument("--executor", choices=("single", "events"), default="single",
-                        help="rclpy executor of every node ($ZMP_BALANCE_EXECUTOR)")
+    parser.add_argument("--variant", dest="variants", action="append", type=parse_variant,
+                        metavar="NAME[:PARAM=VALUE,...]",
+                        help="a configuration of every node (repeatable), e.g. "
+                             "'events:executor=events'; default: the package defaults")
     parser.add_argument("--log-dir", type=Path, help="keep process logs and raw data here")
 
 
@@ -490,14 +542,14 @@ def main(argv: list[str] | None = None) -> int:
         args.rates, args.duration, args.repeats = [TARGET_RATE], 3.0, 1
 
     def progress(r):
-        print(f"  {r['rate_hz']:g} Hz {r['node']:8s} rep {r['repeat']}: "
+        print(f"  {r['rate_hz']:g} Hz {r['variant']} {r['node']:8s} rep {r['repeat']}: "
               f"{r['achieved_rate_hz']:.1f} Hz, ±20 % {100 * r['periods_within_20pct']:.2f} %, "
               f"latency p50/p99 {r['latency_us']['p50']:.0f}/{r['latency_us']['p99']:.0f} µs, "
               f"CPU {r['cpu_percent']:.1f} %, load {r['loadavg_start'][0]:.2f}",
               file=sys.stderr, flush=True)
 
-    results = run(args.rates, args.duration, args.repeats, args.nodes, args.executor,
-                  log_dir=args.log_dir, progress=progress)
+    results = run(args.rates, args.duration, args.repeats, args.nodes,
+                  args.variants or [Variant()], log_dir=args.log_dir, progress=progress)
     results["machine"] = machine()
     if args.json:
         Path(args.json).parent.mkdir(parents=True, exist_ok=True)

@@ -1,27 +1,31 @@
 """The benchmark's observer: a separate process that records, with DDS timestamps, every
 ``joint_states`` and ``joint_acceleration_command`` sample of the loop under test.
 
-Run by :mod:`benchmarks.loop` as ``python -m benchmarks.observer OUT.npz``; it prints
+Run by :mod:`benchmarks.loop` as ``python -m benchmarks.observer OUT.npz [PRIORITY]``
+(PRIORITY > 0: SCHED_FIFO, as the plant under test may have); it prints
 ``first-command`` once a command has arrived, records until SIGINT/SIGTERM, then writes the
 arrays and exits 0.
 
-Why DDS timestamps: rclpy hands a subscription callback the middleware's message info.
+Why DDS timestamps: taking a sample gives the middleware's message info.
 ``source_timestamp`` is stamped by the writer inside ``publish()`` (so command periods taken
 from it are the controller's own publishing periods, without transport or observer delays);
 ``received_timestamp`` is stamped by this process's DDS receive thread when the sample
 arrives (so periods taken from it include the transport, as any receiver would see them).
-Both are CLOCK_REALTIME of this one host, like the plant's header stamps. The callbacks do
-nothing but append (raw, undeserialised bytes): the observer must not be the bottleneck.
+Both are CLOCK_REALTIME of this one host, like the plant's header stamps. The observer does
+not spin an executor: it drains its subscriptions every POLL_PERIOD (raw, undeserialised
+bytes; deserialised after the run), so it costs little CPU on the machine it measures.
 Subscriptions are best-effort (like the plant's, so the publishers do no extra reliable-
-protocol work for the observer) with a deep history, so a late observer loses no sample.
+protocol work for the observer) with a deep history, so no sample is lost between drains.
 """
 
 from __future__ import annotations
 
 import json
+import os
 import signal
 import sys
 import time
+from collections.abc import Iterator
 
 import numpy as np
 import rclpy
@@ -32,10 +36,11 @@ from rclpy.signals import SignalHandlerOptions
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 
-from zmp_balance.nodes.common import make_executor
-
 OBSERVER_QOS = QoSProfile(depth=1000, reliability=ReliabilityPolicy.BEST_EFFORT,
                           history=HistoryPolicy.KEEP_LAST, durability=DurabilityPolicy.VOLATILE)
+
+POLL_PERIOD = 0.02
+"""Seconds between two drains of the subscriptions (the history holds 1000 samples)."""
 
 STAMP_SEPARATOR = "@"
 """The controller's command label is ``joints@<sec>.<nanosec>``: the header stamp of the
@@ -60,46 +65,56 @@ def _interrupt(signum, frame) -> None:
 
 def main(argv: list[str] | None = None) -> int:
     argv = sys.argv[1:] if argv is None else argv
-    if len(argv) != 1:
-        print("usage: python -m benchmarks.observer OUT.npz", file=sys.stderr)
+    if len(argv) not in (1, 2):
+        print("usage: python -m benchmarks.observer OUT.npz [SCHED_FIFO_PRIORITY]",
+              file=sys.stderr)
         return 2
     out = argv[0]
+    priority = int(argv[1]) if len(argv) > 1 else 0
+    if priority > 0:  # before rclpy.init: the DDS threads inherit it
+        os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(priority))
     rclpy.init(signal_handler_options=SignalHandlerOptions.NO)
     signal.signal(signal.SIGTERM, _interrupt)
     node = rclpy.create_node("benchmark_observer")
     commands: list[tuple[bytes, int, int, int, int]] = []
     states: list[tuple[bytes, int, int]] = []
-    now = time.time_ns
-    announced = []
-
-    def on_command(raw: bytes, info: dict) -> None:
-        commands.append((raw, info["source_timestamp"], info["received_timestamp"], now(),
-                         info["publication_sequence_number"]))
-        if not announced:
-            announced.append(True)
-            print("first-command", flush=True)
-
-    def on_state(raw: bytes, info: dict) -> None:
-        states.append((raw, info["source_timestamp"], info["received_timestamp"]))
-
-    node.create_subscription(Float64MultiArray, "joint_acceleration_command", on_command,
-                             OBSERVER_QOS, raw=True)
-    node.create_subscription(JointState, "joint_states", on_state, OBSERVER_QOS, raw=True)
     diagnostics: list[tuple[int, bytes]] = []
-    node.create_subscription(DiagnosticArray, "diagnostics",
-                             lambda raw: diagnostics.append((now(), raw)),
-                             QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE),
-                             raw=True)
-    executor = make_executor()  # $ZMP_BALANCE_EXECUTOR, like the nodes under test
-    executor.add_node(node)
+    unused = print  # the subscriptions are drained below, never dispatched by an executor
+    command_sub = node.create_subscription(Float64MultiArray, "joint_acceleration_command",
+                                           unused, OBSERVER_QOS, raw=True)
+    state_sub = node.create_subscription(JointState, "joint_states", unused, OBSERVER_QOS,
+                                         raw=True)
+    diagnostics_sub = node.create_subscription(
+        DiagnosticArray, "diagnostics", unused,
+        QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE), raw=True)
+
+    def drain(subscription) -> Iterator[tuple[bytes, dict]]:
+        with subscription.handle:
+            while (taken := subscription.handle.take_message(subscription.msg_type, True)):
+                yield taken
+
+    announced = False
     try:
-        executor.spin()
+        while True:
+            # Poll, do not spin: the samples wait in the deep DDS history with their
+            # timestamps, so waking up once per POLL_PERIOD costs a fraction of a wake-up per
+            # sample and the observer barely loads the machine it measures.
+            time.sleep(POLL_PERIOD)
+            for raw, info in drain(command_sub):
+                commands.append((raw, info["source_timestamp"], info["received_timestamp"],
+                                 time.time_ns(), info["publication_sequence_number"]))
+            for raw, info in drain(state_sub):
+                states.append((raw, info["source_timestamp"], info["received_timestamp"]))
+            for raw, _ in drain(diagnostics_sub):
+                diagnostics.append((time.time_ns(), raw))
+            if commands and not announced:
+                announced = True
+                print("first-command", flush=True)
     except KeyboardInterrupt:
         pass
     finally:
         signal.signal(signal.SIGINT, signal.SIG_IGN)
         signal.signal(signal.SIGTERM, signal.SIG_IGN)
-        executor.shutdown()
         node.destroy_node()
         rclpy.try_shutdown()
     cmd_stamp = np.empty(len(commands), dtype=np.int64)
