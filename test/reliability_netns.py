@@ -55,6 +55,7 @@ class NetnsPair:
 
     prefix: str
     tag: str
+    _rx_baseline: dict | None = None
 
     @property
     def a(self) -> str:
@@ -114,6 +115,7 @@ class NetnsPair:
         """Drop each packet arriving on either veth with ``probability`` (0 removes it)."""
         if probability > 0.0 and shutil.which("iptables") is None:
             raise NetnsUnavailableError("iptables is not installed (.ci/run installs it)")
+        self._rx_baseline = self._rx_packets()
         for ns, dev in ((self.a, self.veth_a), (self.b, self.veth_b)):
             if shutil.which("iptables") is not None:
                 subprocess.run(["ip", "netns", "exec", ns, "iptables", "-F", "INPUT"],
@@ -124,13 +126,19 @@ class NetnsPair:
                                 f"{probability:.4f}", "-j", "DROP"], check=True,
                                capture_output=True)
 
+    def _rx_packets(self) -> dict[str, int]:
+        return {side: int(subprocess.run(["ip", "netns", "exec", ns, "cat",
+                                          f"/sys/class/net/{dev}/statistics/rx_packets"],
+                                         check=True, capture_output=True, text=True).stdout)
+                for side, ns, dev in (("a", self.a, self.veth_a), ("b", self.b, self.veth_b))}
+
     def loss_counters(self) -> dict[str, tuple[int, int]]:
-        """{side: (packets received on the veth, packets dropped by the rule)}."""
+        """{side: (packets received on the veth since set_loss, packets the rule dropped)}."""
         counters = {}
-        for side, ns, dev in (("a", self.a, self.veth_a), ("b", self.b, self.veth_b)):
-            rx = int(subprocess.run(["ip", "netns", "exec", ns, "cat",
-                                     f"/sys/class/net/{dev}/statistics/rx_packets"],
-                                    check=True, capture_output=True, text=True).stdout)
+        now = self._rx_packets()
+        base = self._rx_baseline or dict.fromkeys(now, 0)
+        for side, ns in (("a", self.a), ("b", self.b)):
+            rx = now[side] - base[side]
             listing = subprocess.run(["ip", "netns", "exec", ns, "iptables", "-L", "INPUT",
                                       "-v", "-x", "-n"], capture_output=True, text=True).stdout
             dropped = sum(int(line.split()[0]) for line in listing.splitlines()
@@ -262,8 +270,9 @@ def tracking_error(record: dict, reference: float, start: float, end: float) -> 
 
 def _sweep() -> int:
     reference = 0.1
-    cases = [(0.0, 0.0), (0.005, 0.0), (0.01, 0.0), (0.02, 0.0), (0.04, 0.0), (0.06, 0.0),
-             (0.0, 0.2), (0.0, 0.4), (0.0, 0.6), (0.0, 0.8), (0.01, 0.3)]
+    cases = [(0.0, 0.0), (0.02, 0.0), (0.06, 0.0), (0.1, 0.0), (0.15, 0.0), (0.2, 0.0),
+             (0.3, 0.0), (0.0, 0.4), (0.0, 0.7), (0.0, 0.9), (0.0, 0.95), (0.02, 0.5),
+             (0.1, 0.5)]
     with NetnsPair.create() as pair, tempfile.TemporaryDirectory() as tmp:
         for k, (delay, loss) in enumerate(cases):
             run = run_loop(pair, Path(tmp) / f"{k:02d}", 69, duration=9.0, reference=reference,
