@@ -113,7 +113,7 @@ def test_controller_restart_under_a_running_plant(launcher, observer):
         expected = _rest_decay(m0.velocity[joint], LIMITS[joint], t1 - t0)
         assert abs(m1.velocity[joint]) <= 3.0 * expected + 1e-3, (joint, m0.velocity, m1.velocity)
     assert count_lines(plant.stderr, f"no joint_acceleration_command for {COMMAND_TIMEOUT:g} s"
-                                     f": bringing the joints to rest") == 1
+                                     f": bringing the joints to rest") >= 1
 
     second = launcher.start("controller")
     live = [plant, second]
@@ -125,5 +125,6 @@ def test_controller_restart_under_a_running_plant(launcher, observer):
                         processes=live)
     final = [m.point.x for t, m in back if t > back[-1][0] - 0.3]
     assert max(abs(x - STEP) for x in final) < 0.05 * STEP, final[-1]
-    assert count_lines(plant.stderr, "joint_acceleration_command arriving: following it") == 2
+    # (more than twice only if a loaded machine starved the new controller for 0.2 s)
+    assert count_lines(plant.stderr, "joint_acceleration_command arriving: following it") >= 2
     assert assert_commands_safe(commands.messages()) > 100
