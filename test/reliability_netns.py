@@ -275,8 +275,13 @@ def _sweep() -> int:
              (0.1, 0.5)]
     with NetnsPair.create() as pair, tempfile.TemporaryDirectory() as tmp:
         for k, (delay, loss) in enumerate(cases):
-            run = run_loop(pair, Path(tmp) / f"{k:02d}", 69, duration=9.0, reference=reference,
-                           delay=delay, loss=loss)
+            try:
+                run = run_loop(pair, Path(tmp) / f"{k:02d}", 69, duration=9.0,
+                               reference=reference, delay=delay, loss=loss)
+            except RuntimeError as error:  # e.g. discovery never completed over the link
+                print(json.dumps({"delay_each_way_ms": delay * 1e3, "loss": loss,
+                                  "tracked": False, "error": str(error)}), flush=True)
+                continue
             error = tracking_error(run.record, reference, 6.0, 7.0)
             peak = tracking_error(run.record, reference, 0.0, 7.0)
             measured_loss = {side: round(d / rx, 3) if rx else None
