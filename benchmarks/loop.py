@@ -134,9 +134,10 @@ class Variant:
     parameters: dict = field(default_factory=dict)
     env: dict = field(default_factory=dict)
     repo: Path = REPO
-    observer_priority: int = 0
-    """SCHED_FIFO priority of the observer (0: normal): give it the plant's, so that receive
-    times at the observer stand for the plant's."""
+    observer_priority: int = 50
+    """SCHED_FIFO priority of the observer's DDS receive threads (0: normal scheduling), so
+    the receive times are those of a real-time receiver (a robot's hardware interface), not
+    of a process waiting for its turn on a busy CPU."""
 
 
 @dataclass

@@ -2,7 +2,8 @@
 ``joint_states`` and ``joint_acceleration_command`` sample of the loop under test.
 
 Run by :mod:`benchmarks.loop` as ``python -m benchmarks.observer OUT.npz [PRIORITY]``
-(PRIORITY > 0: SCHED_FIFO, as the plant under test may have); it prints
+(PRIORITY > 0: its DDS receive threads run SCHED_FIFO at it, so receive times are the
+samples' arrival, not this process's turn on a busy CPU); it prints
 ``first-command`` once a command has arrived, records until SIGINT/SIGTERM, then writes the
 arrays and exits 0.
 
@@ -71,7 +72,7 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     out = argv[0]
     priority = int(argv[1]) if len(argv) > 1 else 0
-    if priority > 0:  # before rclpy.init: the DDS threads inherit it
+    if priority > 0:  # before rclpy.init and the node: the DDS threads inherit it
         os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(priority))
     rclpy.init(signal_handler_options=SignalHandlerOptions.NO)
     signal.signal(signal.SIGTERM, _interrupt)
@@ -87,6 +88,10 @@ def main(argv: list[str] | None = None) -> int:
     diagnostics_sub = node.create_subscription(
         DiagnosticArray, "diagnostics", unused,
         QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE), raw=True)
+    if priority > 0:
+        # The DDS receive threads (which stamp received_timestamp) keep SCHED_FIFO; this
+        # thread's draining goes back to normal scheduling, so it never delays the loop.
+        os.sched_setscheduler(0, os.SCHED_OTHER, os.sched_param(0))
 
     def drain(subscription) -> Iterator[tuple[bytes, dict]]:
         with subscription.handle:

@@ -29,6 +29,9 @@ class RelayNode(Node):
         super().__init__("relay", **kwargs)
 
     def setup(self) -> None:
+        # The process options of the package's nodes, so run() treats the relay alike.
+        self.declare_parameter("executor", "single")
+        self.declare_parameter("thread_priority", 0)
         self._cmd = Float64MultiArray()
         self._cmd.layout.dim = [MultiArrayDimension(label="joints", size=2, stride=2)]
         self._cmd_dim = self._cmd.layout.dim[0]
