@@ -243,6 +243,7 @@ def _spec(name: str, default: Any, description: str, nodes: Iterable[str], **kw:
 _ROBOT = (CONTROLLER, PLANT, ANALYSIS)
 _CTRL = (CONTROLLER, ANALYSIS)
 _ALL = (CONTROLLER, PLANT, SETPOINT, ANALYSIS)
+_NODES = (CONTROLLER, PLANT, SETPOINT)
 _DEFAULT_W = LqWeights()
 
 SCHEMA: tuple[ParamSpec, ...] = (
@@ -292,6 +293,15 @@ SCHEMA: tuple[ParamSpec, ...] = (
           "When fresh data returns after safe mode, the command blends linearly from the last "
           "safe command to the LQ command over this time [s] (0: switch at once)",
           (CONTROLLER,), min_value=0.0),
+    # Process: every node's main loop (zmp_balance.nodes.common.run); fixed after start.
+    _spec("executor", "single",
+          "rclpy executor: SingleThreadedExecutor or rclpy.experimental.EventsExecutor "
+          "(about half the CPU at 1 kHz; docs/performance.md)",
+          _NODES, choices=("single", "events"), read_only=True),
+    _spec("thread_priority", 0,
+          "SCHED_FIFO priority 1..99 of the node's threads, 0: normal scheduling (needs root, "
+          "CAP_SYS_NICE or an rtprio limit, else a warning)", _NODES, min_value=0,
+          max_value=99, read_only=True),
     # Plant simulator.
     _spec("physics_rate_hz", 1000.0, "Plant integration rate [Hz]", (PLANT,), min_value=0.0),
     _spec("publish_rate_hz", 1000.0, "joint_states and zmp/measured rate [Hz]", (PLANT,),
