@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import array
 import math
+import os
 import signal
 import sys
 from collections.abc import Callable, Iterable, Mapping
@@ -49,6 +50,7 @@ __all__ = [
     "plain",
     "read_parameters",
     "run",
+    "set_thread_priority",
 ]
 
 # --------------------------------------------------------------------------------------------
@@ -176,6 +178,8 @@ def declare_parameters(node: Node, node_name: str, values: Mapping[str, Any],
             value = float(value)
         elif spec.kind == "double_array":
             value = [float(x) for x in value]
+        if spec.choices and value not in spec.choices:  # e.g. executor, which no config reads
+            raise ParameterError(spec.name, value, f"must be one of {', '.join(spec.choices)}")
         try:
             node.declare_parameter(spec.name, value, _descriptor(spec, spec.name in frozen),
                                    ignore_override=True)
@@ -186,15 +190,49 @@ def declare_parameters(node: Node, node_name: str, values: Mapping[str, Any],
 # --------------------------------------------------------------------------------------------
 # Executors and main()
 
-def make_executor() -> SingleThreadedExecutor:
-    """rclpy's SingleThreadedExecutor: one thread, callbacks never overlap.
+EVENTS_STOP_POLL = 0.1
+"""Seconds: the EventsExecutor loop of :func:`run` returns to Python this often, so the
+SIGINT/SIGTERM handler (which runs only between Python bytecodes) sees its turn."""
 
-    Measured here (rclpy 7.1.6): the controller at 500 Hz with 1 kHz joint_states and
-    zmp/measured takes ~59 % of a core. rclpy.experimental.EventsExecutor spun at 100 % of a
-    core even for the 20 Hz setpoint node, did not stop on SIGINT and has no guard conditions,
-    so it is not offered.
+
+def make_executor(kind: str = "single"):
+    """The ``executor`` parameter: ``single``, rclpy's SingleThreadedExecutor (the default),
+    or ``events``, rclpy.experimental.EventsExecutor (wait and dispatch in C++).
+
+    Measured by ``python -m benchmarks`` (docs/performance.md): the controller at 1 kHz takes
+    about half the CPU with ``events``. Its ``spin()`` is not usable here: it never returns to
+    Python for a signal handler and, spun from a thread, busy-waits at 100 % of a core without
+    running callbacks; it has no guard conditions either. :func:`run` therefore spins it with
+    ``spin_once(EVENTS_STOP_POLL)``, which idles at ~0 % CPU and stops within 0.1 s.
     """
+    if kind == "events":
+        from rclpy.experimental import EventsExecutor
+
+        return EventsExecutor()
+    if kind != "single":
+        raise ParameterError("executor", kind, "must be one of single, events")
     return SingleThreadedExecutor()
+
+
+def set_thread_priority(priority: int, logger: Any) -> bool:
+    """The ``thread_priority`` parameter: SCHED_FIFO at ``priority`` (1..99) for every thread
+    of this process (the executor's and the middleware's), like ros2_control's
+    ``thread_priority``; 0 leaves the scheduling alone. Without the permission (root,
+    CAP_SYS_NICE or an rtprio limit) it logs a warning and returns False: the node runs on."""
+    if priority <= 0:
+        return False
+    try:
+        for task in os.listdir("/proc/self/task"):
+            os.sched_setscheduler(int(task), os.SCHED_FIFO, os.sched_param(priority))
+    except (OSError, AttributeError) as error:
+        logger.warning(f"thread_priority {priority}: SCHED_FIFO refused ({error}); running "
+                       f"with normal scheduling (needs root, CAP_SYS_NICE or an rtprio limit)")
+        return False
+    return True
+
+
+def _option(node: Node, name: str, default: Any) -> Any:
+    return node.get_parameter(name).value if node.has_parameter(name) else default
 
 
 def _fatal(node: Node | None, name: str, message: str) -> None:
@@ -249,11 +287,17 @@ def run(node_factory: Callable[[], Node], name: str, args: list[str] | None = No
         except (ParameterError, LqDesignError) as error:
             _fatal(node, name, str(error))
             return 2
-        executor = make_executor()
+        kind = _option(node, "executor", "single")
+        executor = make_executor(kind)
         executor.add_node(node)
-        stop.guard = node.create_guard_condition(lambda: None)
-        while not stop.requested and rclpy.ok():
-            executor.spin_once()
+        set_thread_priority(_option(node, "thread_priority", 0), node.get_logger())
+        if kind == "events":
+            while not stop.requested and rclpy.ok():
+                executor.spin_once(timeout_sec=EVENTS_STOP_POLL)
+        else:
+            stop.guard = node.create_guard_condition(lambda: None)
+            while not stop.requested and rclpy.ok():
+                executor.spin_once()
     except (KeyboardInterrupt, ExternalShutdownException):
         status = 0
     except ParameterError as error:
