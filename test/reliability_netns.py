@@ -265,12 +265,15 @@ def tracking_error(record: dict, reference: float, start: float, end: float) -> 
     if sent is None:
         return float("inf")
     window = [x for t, x in record["zmp"] if sent + start <= t <= sent + end]
-    return max(abs(x - reference) for x in window) if window else float("inf")
+    if len(window) < 20:  # too few samples to say anything
+        return float("inf")
+    return max(abs(x - reference) for x in window)
 
 
-def _sweep() -> int:
+def _sweep(chosen: str | None = None) -> int:
     reference = 0.1
-    cases = [(0.0, 0.0), (0.02, 0.0), (0.06, 0.0), (0.1, 0.0), (0.15, 0.0), (0.2, 0.0),
+    cases = [tuple(float(x) for x in case.split(":")) for case in chosen.split(",")] \
+        if chosen else [(0.0, 0.0), (0.02, 0.0), (0.06, 0.0), (0.1, 0.0), (0.15, 0.0), (0.2, 0.0),
              (0.3, 0.0), (0.0, 0.4), (0.0, 0.7), (0.0, 0.9), (0.0, 0.95), (0.02, 0.5),
              (0.1, 0.5)]
     with NetnsPair.create() as pair, tempfile.TemporaryDirectory() as tmp:
@@ -289,6 +292,7 @@ def _sweep() -> int:
             delays = ({k: round(v["delay_mean_ms"] or 0.0, 2) for k, v in run.relay_stats.items()}
                       if run.relay_stats else None)
             print(json.dumps({"delay_each_way_ms": delay * 1e3, "loss": loss,
+                              "zmp_samples": len(run.record.get("zmp", [])),
                               "measured_loss": measured_loss, "relay_delay_mean_ms": delays,
                               "error_6_to_7s_m": round(error, 5), "max_error_m": round(peak, 4),
                               "tracked": error < 0.05 * reference}), flush=True)
@@ -298,5 +302,7 @@ def _sweep() -> int:
 if __name__ == "__main__":
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--sweep", action="store_true")
-    if parser.parse_args().sweep:
-        raise SystemExit(_sweep())
+    parser.add_argument("--cases", help="delay_s:loss,... (default: the documented sweep)")
+    arguments = parser.parse_args()
+    if arguments.sweep:
+        raise SystemExit(_sweep(arguments.cases))

@@ -41,8 +41,11 @@ def main(argv: list[str] | None = None) -> int:
     qos = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
     node.create_subscription(Float64MultiArray, "joint_acceleration_command",
                              lambda m: record["commands"].append([stamp(), *m.data]), qos)
+    # Best effort for the ZMP (as the controller takes it): under loss a reliable reader gets
+    # repaired samples late, and their arrival times would misplace the response in time.
     node.create_subscription(PointStamped, "zmp/measured",
-                             lambda m: record["zmp"].append([stamp(), m.point.x]), qos)
+                             lambda m: record["zmp"].append([stamp(), m.point.x]),
+                             QoSProfile(depth=100, reliability=ReliabilityPolicy.BEST_EFFORT))
     node.create_subscription(
         DiagnosticArray, "diagnostics",
         lambda m: record["diagnostics"].append(
