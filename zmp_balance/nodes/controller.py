@@ -26,6 +26,7 @@ running gain stays.
 from __future__ import annotations
 
 import math
+import struct
 import time
 from typing import Any
 
@@ -33,6 +34,7 @@ from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import PointStamped
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.node import Node
+from rclpy.serialization import deserialize_message
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 
@@ -50,7 +52,7 @@ from zmp_balance.nodes.common import (
 from zmp_balance.params import CONTROLLER, ControllerConfig, ParameterError
 from zmp_balance.supervisor import LoopStats, Mode, Supervisor, Throttle
 
-__all__ = ["ControllerNode", "design_for", "main"]
+__all__ = ["ControllerNode", "design_for", "main", "point_stamped_x"]
 
 READ_ONLY = ("joint_names", "control_rate_hz", "loop_mode", "diagnostics_rate_hz")
 """Fixed after start: they shape the node's timers and name lookup."""
@@ -66,6 +68,32 @@ def design_for(config: ControllerConfig) -> LqDesign:
     """The LQ servo of ``config``: discrete at control_rate_hz, or continuous."""
     rate = config.control_rate_hz if config.design == "discrete" else None
     return two_mass_servo_design(config.robot, config.weights, rate)
+
+
+_CDR_UINT32 = {0: struct.Struct(">I"), 1: struct.Struct("<I")}
+_CDR_FLOAT64 = {0: struct.Struct(">d"), 1: struct.Struct("<d")}
+
+
+def point_stamped_x(raw: bytes) -> float:
+    """``point.x`` of a serialized geometry_msgs/PointStamped, read in place.
+
+    Plain CDR (XCDR1, as rmw_fastrtps writes it): a 4-byte encapsulation header (bytes 0x00
+    0x00 big-, 0x00 0x01 little-endian), header.stamp (int32 sec, uint32 nanosec),
+    header.frame_id (uint32 length including the NUL, then the bytes), point.x, y, z
+    (float64, 8-byte aligned counting from the end of the encapsulation header). Reading one
+    double instead of building PointStamped, Header, Time, str and Point takes about 1.5 % of
+    a core off the controller at 1 kHz (docs/performance.md). ValueError for any other
+    encoding or a short buffer: the caller then deserializes the message.
+    """
+    if len(raw) < 16 or raw[0] != 0 or raw[1] > 1:
+        raise ValueError("not a plain CDR buffer")
+    little = raw[1]
+    (length,) = _CDR_UINT32[little].unpack_from(raw, 12)
+    offset = 16 + length
+    offset += -(offset - 4) % 8
+    if offset + 24 > len(raw):
+        raise ValueError("buffer too short for a PointStamped")
+    return _CDR_FLOAT64[little].unpack_from(raw, offset)[0]
 
 
 def _format_gain(design: LqDesign) -> str:
@@ -112,7 +140,8 @@ class ControllerNode(Node):
         self._diag_pub = self.create_publisher(DiagnosticArray, "diagnostics", RELIABLE_QOS)
         self.create_subscription(JointState, "joint_states", self._on_joint_state,
                                  SENSOR_SUBSCRIBE_QOS)
-        self.create_subscription(PointStamped, "zmp/measured", self._on_zmp, SENSOR_SUBSCRIBE_QOS)
+        self.create_subscription(PointStamped, "zmp/measured", self._on_zmp, SENSOR_SUBSCRIBE_QOS,
+                                 raw=True)
         self.create_subscription(PointStamped, "zmp/reference", self._on_reference, RELIABLE_QOS)
         self._on_state = config.loop_mode == "on_state"
         if self._on_state:
@@ -143,9 +172,14 @@ class ControllerNode(Node):
         if self._on_state:
             self._tick()
 
-    def _on_zmp(self, msg: PointStamped) -> None:
-        if self._sup.on_zmp(msg.point.x, self._now()) is not None:
-            self._warn("zmp", f"ignored a non-finite zmp/measured x = {msg.point.x}; "
+    def _on_zmp(self, raw: bytes) -> None:
+        # A raw subscription: only x is read, no PointStamped is built (see point_stamped_x).
+        try:
+            x = point_stamped_x(raw)
+        except ValueError:
+            x = deserialize_message(raw, PointStamped).point.x
+        if self._sup.on_zmp(x, self._now()) is not None:
+            self._warn("zmp", f"ignored a non-finite zmp/measured x = {x}; "
                               f"{self._sup.counters.zmp_rejected} so far")
 
     def _on_reference(self, msg: PointStamped) -> None:
