@@ -147,11 +147,13 @@ class PlantSimulatorNode(Node):
         pos, vel = self._position, self._velocity
         pos[0], pos[1] = sample.theta1, sample.theta2
         vel[0], vel[1] = sample.dtheta1, sample.dtheta2
-        self._js.header.stamp = stamp
-        self._js_pub.publish(self._js)
+        # ZMP first: a controller driven by joint_states (loop_mode on_state) then computes
+        # with the ZMP of the same instant, not the previous sample's.
         self._zmp.header.stamp = stamp
         self._zmp.point.x = sample.zmp
         self._zmp_pub.publish(self._zmp)
+        self._js.header.stamp = stamp
+        self._js_pub.publish(self._js)
         if sample.at_support_edge != self._edge_state:
             previous, self._edge_state = self._edge_state, sample.at_support_edge
             if sample.at_support_edge:
