@@ -326,18 +326,27 @@ def run(rates: Sequence[float] = RATES, duration: float = 10.0, repeats: int = 3
     each repeat is one pass over all of them (drifting load hits all alike)."""
     log_root = Path(log_dir or tempfile.mkdtemp(prefix="zmp_bench_loop_"))
     domains = _domains()
-    runs = []
+    runs: list[dict] = []
+    failures: list[dict] = []
     for repeat in range(repeats):
         for rate in rates:
             for variant in variants:
                 for node in nodes:
                     spec = RunSpec(node, float(rate), duration, warmup, next(domains), repeat,
                                    variant)
-                    result = run_once(spec, log_root)
+                    try:
+                        result = run_once(spec, log_root)
+                    except RuntimeError as error:  # recorded, and the other runs go on
+                        failures.append({"node": node, "rate_hz": float(rate),
+                                         "variant": variant.name, "repeat": repeat,
+                                         "error": str(error)})
+                        print(f"  run failed: {error}", file=sys.stderr, flush=True)
+                        continue
                     runs.append(result)
                     if progress:
                         progress(result)
-    return {"runs": runs, "summary": summarise(runs), "log_dir": str(log_root),
+    return {"runs": runs, "failures": failures, "summary": summarise(runs),
+            "log_dir": str(log_root),
             "settings": {"rates_hz": list(rates), "duration_s": duration, "repeats": repeats,
                          "nodes": list(nodes), "warmup_s": warmup,
                          "variants": [{"name": v.name, "parameters": v.parameters,
@@ -467,6 +476,10 @@ def markdown(results: dict) -> str:
             f"{_f(lat['p50'])} / {_f(lat['p99'])} | {ratio} | "
             f"{_f(row['cpu_percent'], '.1f')} [{_range(row['cpu_percent_spread'], '.1f')}] | "
             f"{cpu_ratio} |")
+    for failure in results.get("failures", []):
+        lines.append(f"\nFAILED RUN {failure['variant']} {failure['node']} "
+                     f"{failure['rate_hz']:g} Hz repeat {failure['repeat']}: "
+                     f"{failure['error'][:300]}")
     verdicts = targets(results["summary"])
     if verdicts:
         lines += ["", f"Targets at {TARGET_RATE:g} Hz:", ""]

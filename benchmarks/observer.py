@@ -26,7 +26,6 @@ import os
 import signal
 import sys
 import time
-from collections.abc import Iterator
 
 import numpy as np
 import rclpy
@@ -60,10 +59,6 @@ def parse_label_stamp(label: str) -> int:
         return -1
 
 
-def _interrupt(signum, frame) -> None:
-    raise KeyboardInterrupt
-
-
 def main(argv: list[str] | None = None) -> int:
     argv = sys.argv[1:] if argv is None else argv
     if len(argv) not in (1, 2):
@@ -75,7 +70,11 @@ def main(argv: list[str] | None = None) -> int:
     if priority > 0:  # before rclpy.init and the node: the DDS threads inherit it
         os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(priority))
     rclpy.init(signal_handler_options=SignalHandlerOptions.NO)
-    signal.signal(signal.SIGTERM, _interrupt)
+    # A flag, never an exception: a KeyboardInterrupt raised inside a drain (a subscription
+    # handle held) left destroy_node() waiting for that handle forever.
+    stop = []
+    signal.signal(signal.SIGINT, lambda signum, frame: stop.append(signum))
+    signal.signal(signal.SIGTERM, lambda signum, frame: stop.append(signum))
     node = rclpy.create_node("benchmark_observer")
     commands: list[tuple[bytes, int, int, int, int]] = []
     states: list[tuple[bytes, int, int]] = []
@@ -93,14 +92,16 @@ def main(argv: list[str] | None = None) -> int:
         # thread's draining goes back to normal scheduling, so it never delays the loop.
         os.sched_setscheduler(0, os.SCHED_OTHER, os.sched_param(0))
 
-    def drain(subscription) -> Iterator[tuple[bytes, dict]]:
+    def drain(subscription) -> list[tuple[bytes, dict]]:
+        taken_all = []
         with subscription.handle:
             while (taken := subscription.handle.take_message(subscription.msg_type, True)):
-                yield taken
+                taken_all.append(taken)
+        return taken_all
 
     announced = False
     try:
-        while True:
+        while not stop:
             # Poll, do not spin: the samples wait in the deep DDS history with their
             # timestamps, so waking up once per POLL_PERIOD costs a fraction of a wake-up per
             # sample and the observer barely loads the machine it measures.
@@ -115,8 +116,6 @@ def main(argv: list[str] | None = None) -> int:
             if commands and not announced:
                 announced = True
                 print("first-command", flush=True)
-    except KeyboardInterrupt:
-        pass
     finally:
         signal.signal(signal.SIGINT, signal.SIG_IGN)
         signal.signal(signal.SIGTERM, signal.SIG_IGN)
