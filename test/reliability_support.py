@@ -57,3 +57,31 @@ def set_forwarding(observer, lane: str, on: bool, processes=()) -> None:
 
 def count_lines(text: str, fragment: str) -> int:
     return sum(fragment in line for line in text.splitlines())
+
+
+def wait_settled(collector, target: float, tolerance: float, since: float, timeout: float,
+                 processes=(), hold: float = 0.5) -> float:
+    """Block until every ZMP sample (PointStamped) of the last ``hold`` s, all after
+    ``since``, lies within ``tolerance`` of ``target``; returns when that held (s after
+    ``since``). A step response, not a fixed time: a loaded machine slows the loop down."""
+    settled_at: list[float] = []
+
+    def settled(items) -> bool:
+        t_last = items[-1][0]
+        if t_last - since < hold:
+            return False
+        count = 0
+        for t, msg in reversed(items):
+            if t < t_last - hold:
+                break
+            if abs(msg.point.x - target) > tolerance:
+                return False
+            count += 1
+        if count < 10:
+            return False
+        settled_at.append(t_last - since)
+        return True
+
+    collector.wait_for(settled, timeout=timeout, processes=processes,
+                       what=f"the ZMP to settle within {tolerance:g} m of {target:g} m")
+    return settled_at[-1]

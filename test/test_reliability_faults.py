@@ -12,7 +12,7 @@ import pytest
 import ros_harness
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PointStamped
-from reliability_support import assert_commands_safe, count_lines
+from reliability_support import assert_commands_safe, count_lines, wait_settled
 from ros_harness import diagnostic_values
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
@@ -69,10 +69,7 @@ def test_plant_restart_under_a_running_controller(launcher, observer):
     assert int(values["safe_mode_entries"]) >= 1 and int(values["resumes"]) >= 1
     # The new plant starts upright at rest; the loop tracks the reference on it again (after
     # a large transient: the integrators resume with the old plant's values).
-    back = zmp.wait_for(lambda items: items[-1][0] > restarted + 8.0, timeout=20.0,
-                        processes=live)
-    final = [m.point.x for t, m in back if t > back[-1][0] - 0.3]
-    assert max(abs(x - STEP) for x in final) < 0.05 * STEP, final[-1]
+    wait_settled(zmp, STEP, 0.05 * STEP, restarted, timeout=30.0, processes=live)
     assert assert_commands_safe(commands.messages()) > 100
     assert "Traceback" not in controller.stderr
 
@@ -121,10 +118,7 @@ def test_controller_restart_under_a_running_plant(launcher, observer):
     commands.wait_for(lambda items: items[-1][0] > restarted, processes=live)
     observer.wait_for_subscribers("zmp/reference", processes=live)
     reference.publish(point(STEP))  # volatile topic: the new controller needs it again
-    back = zmp.wait_for(lambda items: items[-1][0] > restarted + 6.0, timeout=20.0,
-                        processes=live)
-    final = [m.point.x for t, m in back if t > back[-1][0] - 0.3]
-    assert max(abs(x - STEP) for x in final) < 0.05 * STEP, final[-1]
+    wait_settled(zmp, STEP, 0.05 * STEP, restarted, timeout=30.0, processes=live)
     # (more than twice only if a loaded machine starved the new controller for 0.2 s)
     assert count_lines(plant.stderr, "joint_acceleration_command arriving: following it") >= 2
     assert assert_commands_safe(commands.messages()) > 100

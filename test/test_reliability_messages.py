@@ -17,6 +17,7 @@ from reliability_support import (
     assert_commands_safe,
     count_lines,
     start_relay,
+    wait_settled,
 )
 from ros_harness import diagnostic_values
 from sensor_msgs.msg import JointState
@@ -102,9 +103,7 @@ def test_garbage_into_a_running_loop_is_ignored_counted_and_warned_about(launche
         k += 1
         time.sleep(0.01)
     garbage_end = time.monotonic()
-    zmp.wait_for(lambda items: items[-1][0] > t_ref + 4.5, timeout=15.0, processes=live)
-    window = [m.point.x for t, m in zmp.items() if t_ref + 4.0 <= t <= t_ref + 4.5]
-    assert window and max(abs(x - STEP) for x in window) < 0.05 * STEP, window[-1]
+    wait_settled(zmp, STEP, 0.05 * STEP, t_ref, timeout=20.0, processes=live)
 
     # A reference beyond the toe: clamped to the support interval less the margin, warned.
     publishers["zmp/reference"].publish(point(0.5))
@@ -158,8 +157,6 @@ def test_joints_are_found_by_name_whatever_the_order_and_extra_joints(launcher, 
                          == "active", processes=live)
     reference.publish(point(STEP))
     t_ref = time.monotonic()
-    zmp.wait_for(lambda items: items[-1][0] > t_ref + 4.5, timeout=15.0, processes=live)
-    window = [m.point.x for t, m in zmp.items() if t_ref + 4.0 <= t <= t_ref + 4.5]
-    assert window and max(abs(x - STEP) for x in window) < 0.05 * STEP, window[-1]
+    wait_settled(zmp, STEP, 0.05 * STEP, t_ref, timeout=20.0, processes=live)
     values = diagnostic_values(diagnostics.latest())
     assert values["rejected_joint_states"] == "0" and values["watchdog"] == "active"

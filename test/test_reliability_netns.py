@@ -45,7 +45,9 @@ def _clean_exits(run) -> None:
 
 def test_the_loop_tracks_a_step_across_a_delayed_lossy_link(pair, tmp_path):
     delay, loss = 0.005, 0.2  # each way; the sweep in docs/safety.md goes further
-    run = run_loop(pair, tmp_path, DOMAIN, duration=7.0, reference=STEP, delay=delay, loss=loss)
+    duration = 9.0
+    run = run_loop(pair, tmp_path, DOMAIN, duration=duration, reference=STEP, delay=delay,
+                   loss=loss)
     _clean_exits(run)
     assert _commands_safe(run.record) > 500
     # The mechanisms did what they say: measured delay and loss.
@@ -53,13 +55,14 @@ def test_the_loop_tracks_a_step_across_a_delayed_lossy_link(pair, tmp_path):
         assert 1e3 * delay <= stats["delay_mean_ms"] <= 1e3 * delay + 3.0, (lane, stats)
     for side, (received, dropped) in run.loss.items():
         assert received > 1000 and 0.12 <= dropped / received <= 0.28, (side, received, dropped)
-    error = tracking_error(run.record, STEP, 5.5, 6.5)
+    error = tracking_error(run.record, STEP, duration - 1.5, duration - 0.5)  # settled
     assert error < 0.05 * STEP, f"ZMP error {error:.4g} m with {delay * 1e3:g} ms, {loss:.0%}"
 
 
 def test_a_partition_gives_safe_mode_then_recovery(pair, tmp_path):
     start, length = 2.0, 1.0  # s after the reference
-    run = run_loop(pair, tmp_path, DOMAIN, duration=8.5, reference=STEP,
+    duration = 10.0
+    run = run_loop(pair, tmp_path, DOMAIN, duration=duration, reference=STEP,
                    partition=(start, length))
     sent = run.record["reference_sent"]
     _clean_exits(run)
@@ -78,5 +81,5 @@ def test_a_partition_gives_safe_mode_then_recovery(pair, tmp_path):
     plant = next(p for p in run.processes if p.node == "plant_simulator")
     assert count_lines(plant.stderr, "no joint_acceleration_command for 0.2 s") >= 1
     assert count_lines(plant.stderr, "joint_acceleration_command arriving: following it") >= 2
-    error = tracking_error(run.record, STEP, start + length + 4.0, start + length + 5.0)
+    error = tracking_error(run.record, STEP, duration - 1.5, duration - 0.5)
     assert error < 0.05 * STEP, f"ZMP error {error:.4g} m after the partition healed"

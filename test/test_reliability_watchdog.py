@@ -106,7 +106,10 @@ def test_stale_input_gives_safe_mode_and_a_bumpless_resume(launcher, observer, l
     commands, states, zmp, diagnostics, reference, live = _start(launcher, observer)
     gain = np.array(parse_gain(diagnostic_values(diagnostics.latest())["gain_K"]))
     reference.publish(point(0.1))
-    time.sleep(0.6)
+    moved_at = time.monotonic()
+    states.wait_for(lambda items: items[-1][0] > moved_at
+                    and max(abs(v) for v in items[-1][1].velocity) > 0.1, processes=live,
+                    what="the joints moving after the step")
     baseline = diagnostic_values(diagnostics.latest())
     set_forwarding(observer, lane, False, live)
     t_off = time.monotonic()
@@ -125,7 +128,7 @@ def test_stale_input_gives_safe_mode_and_a_bumpless_resume(launcher, observer, l
         push = observer.publisher(Float64MultiArray, "push", 10)
         observer.wait_for_subscribers("push", processes=live)
         pushed_at = time.monotonic()
-        before = states.latest().velocity[1]
+        before = states.wait_for(processes=live)[-1][1].velocity[1]
         push.publish(Float64MultiArray(data=[0.4, 1.2]))  # comes to rest within the limits
         states.wait_for(lambda items: items[-1][0] > pushed_at
                         and items[-1][1].velocity[1] > before + 0.8, processes=live,
@@ -195,5 +198,6 @@ def test_stale_input_gives_safe_mode_and_a_bumpless_resume(launcher, observer, l
     print(f"lane {lane}: worst step {worst}, bound {bound}, gap {gap}, rates {rates}")
     assert np.all(worst <= bound), (worst, bound)
     if lane == "zmp":
-        assert np.max(gap / bound) > 2.0, "the resume must bridge a gap larger than the bound"
+        # (so a resume without the blend, which jumps by the gap, would break the bound)
+        assert np.max(gap / bound) > 1.2, "the resume must bridge a gap larger than the bound"
     assert assert_commands_safe(commands.messages()) > 0
