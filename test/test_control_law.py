@@ -132,3 +132,26 @@ def test_rest_command_damps_and_clips():
     assert rest_command(0.5, -2.0, 4.0, (10.0, 30.0)) == pytest.approx((-2.0, 8.0))
     assert rest_command(10.0, -10.0, 4.0, (10.0, 30.0)) == pytest.approx((-10.0, 30.0))
     assert rest_command(math.nan, 1.0, 4.0, (10.0, 30.0)) == pytest.approx((0.0, -4.0))
+
+
+def test_match_command_gives_the_requested_command_and_keeps_steady_state_integrals():
+    design = two_mass_servo_design()
+    servo = ServoController(design.K)
+    # A steady state of the loop: at rest, u = 0, integrators holding it there.
+    theta = (0.09, 0.0, 0.0, 0.0)
+    assert servo.match_command(*theta, 0.0, 0.0)
+    z_ss, v_ss = servo.z, servo.v
+    x = np.array([*theta, z_ss, v_ss])
+    assert np.allclose(design.K @ x, 0.0, atol=1e-12)
+    # Any requested command at any state is reproduced by u = -K x.
+    state = (0.1, -0.3, 0.2, -0.4)
+    assert servo.match_command(*state, 0.5, -1.5)
+    u = -design.K @ np.array([*state, servo.z, servo.v])
+    assert np.allclose(u, [0.5, -1.5], atol=1e-12)
+    # A gain with no authority through the integrators leaves them alone.
+    flat = np.array(design.K)
+    flat[:, 4:] = 0.0
+    other = ServoController(flat)
+    other.reset(1.0, 2.0)
+    assert not other.match_command(*state, 0.0, 0.0)
+    assert (other.z, other.v) == (1.0, 2.0)

@@ -236,7 +236,8 @@ def test_resume_is_bumpless_and_blends_over_the_documented_time():
     switched = [t for t, _, mode in outputs if mode is Mode.ACTIVE]
     assert switched[0] - resume_at == pytest.approx(blend, abs=1.5 * DT)
 
-    # Without blending the same resume jumps by the whole gap: the bound above is not vacuous.
+    # Without blending, the frozen integrators would jump by most of the gap (so the bound
+    # above is not vacuous); the bumpless re-initialisation of z, v alone keeps it small.
     sharp = make(resume_blend_time=0.0)
     feed(sharp, 0.0, state, zmp=0.0)
     sharp.on_reference(0.15)
@@ -246,9 +247,11 @@ def test_resume_is_bumpless_and_blends_over_the_documented_time():
         last = sharp.tick(t)
         t += DT
     last = sharp.tick(t)
+    frozen = sharp.controller.law(*state, sharp.controller.z, sharp.controller.v)
     feed(sharp, t + DT, state, zmp=0.0)
     jump = sharp.tick(t + DT)
-    assert max(abs(a - b) for a, b in zip(jump, last, strict=True)) > 0.5 * gap
+    assert max(abs(a - b) for a, b in zip(frozen, last, strict=True)) > 0.5 * gap
+    assert max(abs(a - b) for a, b in zip(jump, last, strict=True)) < 0.05 * gap
 
 
 # -- the last check ------------------------------------------------------------------------

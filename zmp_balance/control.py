@@ -83,6 +83,29 @@ class ServoController:
     def reset(self, z: float = 0.0, v: float = 0.0) -> None:
         self.z, self.v = float(z), float(v)
 
+    def match_command(self, theta1: float, theta2: float, dtheta1: float, dtheta2: float,
+                      u1: float, u2: float) -> bool:
+        """Bumpless transfer: set z, v so that −K x equals (u1, u2) at this state.
+
+        Solves the 2×2 block of K on [z, v]. A robot at rest in steady state gets back the
+        integrators it had; after a plant restart (state back at rest) they start afresh
+        instead of driving the new state with the old run's integrals. Returns False, and
+        leaves the integrators alone, if the block is singular or a value is not finite.
+        """
+        k1, k2 = self._k
+        a, b, c, d = k1[4], k1[5], k2[4], k2[5]
+        det = a * d - b * c
+        if not math.isfinite(det) or abs(det) <= 1e-12 * max(1.0, a * a + b * b + c * c + d * d):
+            return False
+        r1 = -u1 - (k1[0] * theta1 + k1[1] * theta2 + k1[2] * dtheta1 + k1[3] * dtheta2)
+        r2 = -u2 - (k2[0] * theta1 + k2[1] * theta2 + k2[2] * dtheta1 + k2[3] * dtheta2)
+        z = (d * r1 - b * r2) / det
+        v = (a * r2 - c * r1) / det
+        if not (math.isfinite(z) and math.isfinite(v)):
+            return False
+        self.z, self.v = z, v
+        return True
+
     def law(self, theta1: float, theta2: float, dtheta1: float, dtheta2: float, z: float,
             v: float) -> tuple[float, float]:
         """Unclipped u = −K x."""

@@ -22,7 +22,10 @@
   ``control.rest_command`` and the integrators are frozen. The rest command damps an estimate
   of θ̇: the last measured rate dead-reckoned with the commands published since (θ̈ = u), so a
   lost joint-state stream does not keep pushing a stale velocity forever. ``resuming``: when
-  both inputs are fresh again, the command goes linearly from the last safe command to the LQ
+  both inputs are fresh again, the integrators are re-initialised so that the LQ law at the
+  new state gives the last safe command (bumpless transfer, ``ServoController.match_command``:
+  a robot resting in steady state keeps its integrals, a restarted plant starts afresh), and
+  the command goes linearly from the last safe command to the LQ
   command over ``resume_blend_time`` (no jump: the first resumed command equals the last safe
   one, then each tick moves at most dt/resume_blend_time of the gap plus the LQ command's own
   change), then ``active``.
@@ -312,6 +315,11 @@ class Supervisor:
             u1, u2 = rest_command(self._v1, self._v2, self.damping, self.limits)
             self.saturated = False
         else:
+            if mode is Mode.SAFE:
+                # Integrators frozen in safe mode may belong to another state (a restarted
+                # plant): re-initialise them so the LQ law starts from the last safe command.
+                self.controller.match_command(self.theta1, self.theta2, self.dtheta1,
+                                              self.dtheta2, *self.last_command)
             out = self.controller.step(self.theta1, self.theta2, self.dtheta1, self.dtheta2,
                                        self.zmp, self.reference, dt)
             u1, u2 = out.u1, out.u2
