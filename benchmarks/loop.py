@@ -63,8 +63,10 @@ REPO = Path(__file__).resolve().parents[1]
 CONFIG = REPO / "config" / "zmp_balance.yaml"
 DOMAIN_IDS = tuple(range(70, 80))
 RATES = (200.0, 500.0, 1000.0, 2000.0)
-LOOP_NODES = ("relay", "timer", "on_state")
-"""The relay (floor) and the controller's two loop modes."""
+LOOP_NODES = ("relay", "relay_zmp", "timer", "on_state")
+"""The relay (the floor), the relay that also takes zmp/measured (the floor of a node with
+the controller's two inputs; not a target, an explanation) and the controller's loop modes."""
+RELAYS = ("relay", "relay_zmp")
 
 TARGET_RATE = 1000.0
 TARGETS = {"periods_within_20pct": 0.999, "latency_p99_ratio": 1.2, "cpu_ratio": 1.3}
@@ -164,13 +166,14 @@ def run_once(spec: RunSpec, log_root: Path) -> dict:
         "controller": {"control_rate_hz": rate,
                        "loop_mode": "on_state" if spec.node == "on_state" else "timer",
                        **variant.parameters},
-        "relay": dict(variant.parameters),
+        "relay": {**variant.parameters, **({"subscribe_zmp": True}
+                                          if spec.node == "relay_zmp" else {})},
     })
     params = ["--params-file", str(CONFIG), "--params-file", str(overlay)]
     plant = NodeProcess("plant_simulator", params, env, log_dir)
-    if spec.node == "relay":
-        relay_args = ["--params-file", str(overlay)] if variant.parameters else []
-        loop = NodeProcess("relay", relay_args, env, log_dir,
+    if spec.node in RELAYS:
+        relay_args = ["--params-file", str(overlay)]
+        loop = NodeProcess(spec.node, relay_args, env, log_dir,
                            executable=[sys.executable, "-m", "benchmarks.relay"])
     else:
         loop = NodeProcess("controller", params, env, log_dir)
@@ -366,6 +369,8 @@ def _spread(values: list[float]) -> list[float]:
 def summarise(runs: list[dict]) -> list[dict]:
     """One row per (rate, loop node): medians over repeats, spreads, ratios to the relay."""
     relay = {(r["variant"], r["rate_hz"], r["repeat"]): r for r in runs if r["node"] == "relay"}
+    relay_zmp = {(r["variant"], r["rate_hz"], r["repeat"]): r for r in runs
+                 if r["node"] == "relay_zmp"}
     rows = []
     variants = list(dict.fromkeys(r["variant"] for r in runs))
     keys = sorted({(r["rate_hz"], r["variant"], r["node"]) for r in runs},
@@ -414,6 +419,12 @@ def summarise(runs: list[dict]) -> list[dict]:
             for name, values in ratios.items():
                 row[name] = _median(values)
                 row[f"{name}_spread"] = _spread(values)
+        second = [(r, relay_zmp.get((variant, rate, r["repeat"]))) for r in group]
+        second = [(r, b) for r, b in second if b is not None]
+        if second and node not in RELAYS:
+            values = [r["cpu_percent"] / b["cpu_percent"] for r, b in second]
+            row["cpu_ratio_to_relay_zmp"] = _median(values)
+            row["cpu_ratio_to_relay_zmp_spread"] = _spread(values)
         row["loadavg_1min"] = _spread([r["loadavg_start"][0] for r in group]
                                       + [r["loadavg_end"][0] for r in group])
         rows.append(row)
@@ -425,7 +436,7 @@ def targets(summary: list[dict], rate_hz: float = TARGET_RATE) -> list[dict]:
     much (value and limit)."""
     verdicts = []
     for row in summary:
-        if row["rate_hz"] != rate_hz or row["node"] == "relay":
+        if row["rate_hz"] != rate_hz or row["node"] in RELAYS:
             continue
         checks = [("periods_within_20pct", row["periods_within_20pct"],
                    TARGETS["periods_within_20pct"], ">="),
@@ -466,6 +477,8 @@ def markdown(results: dict) -> str:
             f" [{_range(row['latency_p99_ratio_spread'], '.2f')}]")
         cpu_ratio = "1 (floor)" if row["node"] == "relay" else (
             f"{_f(row.get('cpu_ratio'), '.2f')} [{_range(row['cpu_ratio_spread'], '.2f')}]")
+        if "cpu_ratio_to_relay_zmp" in row:
+            cpu_ratio += f"; {_f(row['cpu_ratio_to_relay_zmp'], '.2f')} to relay_zmp"
         lines.append(
             f"| {row['rate_hz']:g} Hz | {row['variant']} | {row['node']} | "
             f"{_f(row['achieved_rate_hz'], '.1f')} | "
