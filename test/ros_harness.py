@@ -42,11 +42,25 @@ DEFAULT_TIMEOUT = 20.0
 """Seconds to wait for a node to come up (Python start-up + design + DDS discovery)."""
 
 
+RUN_DOMAIN_BASE = int(os.environ.get("ROS_DOMAIN_ID") or 0)
+"""This run's ROS_DOMAIN_ID (scripts/test.sh picks one per run), read before any fixture sets
+the variable: every test domain is shifted by it, so two runs on one machine (CI beside a
+developer's run, two checkouts) do not share DDS domains."""
+
+
+def run_domain(slot: int) -> int:
+    """The ROS_DOMAIN_ID of a test module's ``slot`` (0..101), shifted by this run's base."""
+    if not 0 <= slot <= 101:
+        raise ValueError(f"domain slot {slot} must lie in 0..101")
+    return (RUN_DOMAIN_BASE + slot) % 102
+
+
 def domain_id_for(module_name: str, low: int = 20, high: int = 29) -> int:
-    """A stable ROS_DOMAIN_ID in [low, high] for a test module (so modules do not collide)."""
+    """A stable ROS_DOMAIN_ID for a test module: slot in [low, high] (so modules do not
+    collide), shifted by this run's base (:func:`run_domain`)."""
     if not 0 <= low <= high <= 101:
         raise ValueError(f"domain range [{low}, {high}] must lie in 0..101")
-    return low + zlib.crc32(module_name.encode()) % (high - low + 1)
+    return run_domain(low + zlib.crc32(module_name.encode()) % (high - low + 1))
 
 
 def node_environment(domain_id: int, extra: Mapping[str, str] | None = None) -> dict[str, str]:

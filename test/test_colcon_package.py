@@ -13,12 +13,13 @@ import time
 from pathlib import Path
 
 import pytest
+import ros_harness
 
 from zmp_balance.processes import NodeProcess, dds_environment
 
 REPO = Path(__file__).resolve().parents[1]
 EXECUTABLES = ("controller", "plant_simulator", "setpoint", "zmp_analysis", "demo")
-DOMAIN_ID = 41
+DOMAIN_ID = ros_harness.run_domain(41)
 
 pytestmark = [pytest.mark.dds, pytest.mark.slow]
 

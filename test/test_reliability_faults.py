@@ -29,7 +29,7 @@ LIMITS = (10.0, 30.0)
 
 @pytest.fixture(scope="module")
 def domain_id() -> int:
-    return 53
+    return ros_harness.run_domain(53)
 
 
 def point(x: float) -> PointStamped:

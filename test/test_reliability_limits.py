@@ -30,7 +30,7 @@ STEP = 0.15
 
 @pytest.fixture(scope="module")
 def domain_id() -> int:
-    return 58
+    return ros_harness.run_domain(58)
 
 
 def simulate(limits, anti_windup: bool, seconds: float = 12.0):

@@ -37,7 +37,7 @@ MARGIN = 0.01
 
 @pytest.fixture(scope="module")
 def domain_id() -> int:
-    return 51
+    return ros_harness.run_domain(51)
 
 
 def point(x: float) -> PointStamped:

@@ -33,7 +33,7 @@ observer = ros_harness.observer
 
 @pytest.fixture(scope="module")
 def domain_id() -> int:
-    return 50
+    return ros_harness.run_domain(50)
 
 
 INDEFINITE_Q = np.eye(6)

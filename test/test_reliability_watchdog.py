@@ -40,7 +40,7 @@ LATE = 5.0
 
 @pytest.fixture(scope="module")
 def domain_id() -> int:
-    return 52
+    return ros_harness.run_domain(52)
 
 
 def point(x: float) -> PointStamped:
