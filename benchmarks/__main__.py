@@ -1,8 +1,9 @@
 """``python -m benchmarks``: the control loop over DDS and the offline tools, one report.
 
 Runs :mod:`benchmarks.loop` (plant_simulator ⇄ controller as separate processes against a
-bare relay, at each control rate, both loop modes, every variant) and
-:mod:`benchmarks.offline` (design time, one control-law step, nonlinear simulation), writes
+bare relay, at each control rate, both loop modes, every variant), :mod:`benchmarks.offline`
+(design time, one control-law step, nonlinear simulation) and :mod:`benchmarks.callbacks`
+(the controller's and the relay's callbacks in-process), writes
 everything to one JSON file and prints the markdown tables. Every process it starts gets
 ``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST`` and a ``ROS_DOMAIN_ID`` of 70..79 of its own.
 
@@ -22,7 +23,7 @@ import sys
 import time
 from pathlib import Path
 
-from benchmarks import loop, offline
+from benchmarks import callbacks, loop, offline
 
 DEFAULT_VARIANTS = (
     loop.Variant("default"),
@@ -40,7 +41,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--quick", action="store_true",
                         help="a smoke run: 1 kHz only, 3 s, 1 repeat; offline --quick")
     parser.add_argument("--no-loop", action="store_true", help="skip the DDS loop benchmark")
-    parser.add_argument("--no-offline", action="store_true", help="skip the offline benchmark")
+    parser.add_argument("--no-offline", action="store_true",
+                        help="skip the offline benchmarks (control core; node callbacks)")
     args = parser.parse_args(argv)
     if args.quick:
         args.rates, args.duration, args.repeats = [loop.TARGET_RATE], 3.0, 1
@@ -69,6 +71,9 @@ def main(argv: list[str] | None = None) -> int:
         print("offline ...", file=sys.stderr, flush=True)
         results["offline"] = offline.run(quick=args.quick)
         sections.append(offline.markdown(results["offline"]))
+        results["callbacks"] = callbacks.run(number=4000 if args.quick else 20_000,
+                                             repeats=3 if args.quick else 5)
+        sections.append(callbacks.markdown(results["callbacks"]))
     results["machine"]["loadavg_end"] = loop.loadavg()
     m = results["machine"]
     header = (f"Machine: {m['cpu']}, {m['cores']} cores, Linux {m['kernel']}; Python "
