@@ -188,7 +188,8 @@ def test_stale_input_gives_safe_mode_and_a_bumpless_resume(launcher, observer, l
     worst = steps.max(axis=0)
     # The gap the blend bridges: the last safe command to the LQ command at the resume,
     # u = clip(−K x) with the plant's state then and the integrators frozen in safe mode.
-    before = [u for t, u in window if t < t_on_request]
+    # (the last command before the request, however long a loaded machine held it back)
+    before = [list(m.data) for t, m in commands.items() if t < t_on_request]
     state = [m for t, m in states.items() if t <= t_on_request][-1]
     frozen = in_safe[-1]
     x = np.array([*state.position, *state.velocity, float(frozen["integrator_z"]),
