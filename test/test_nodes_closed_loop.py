@@ -61,6 +61,7 @@ def test_closed_loop_tracks_a_step_from_the_setpoint_node(launcher, observer):
     start = zmp.wait_for(count=20, processes=live)[-1][1].point.x
     assert abs(start) < 1e-3, "the loop must start from the upright rest"
 
+    setpoint_started = time.time()  # the stamps below are this host's system clock
     setpoint = launcher.start("setpoint")  # config: profile constant, value 0.1
     first_reference = references.wait_for(processes=[*live, setpoint])[0][1]
     assert first_reference.point.x == pytest.approx(STEP)
@@ -78,7 +79,9 @@ def test_closed_loop_tracks_a_step_from_the_setpoint_node(launcher, observer):
 
     items = zmp.wait_for(done, timeout=20.0, processes=live, what="4.5 s after the step")
     t_move = moved_at(items)
-    assert stamp(first_reference) <= t_move  # the reference came first and caused it
+    # The setpoint caused it. (The observer may discover the setpoint after the controller
+    # did: the first reference it sees can be a later one, so compare with the start.)
+    assert setpoint_started <= t_move
     window = [m.point.x for _, m in items if t_move + 4.0 <= stamp(m) <= t_move + 4.5]
     assert len(window) > 100  # ~1 kHz: the samples are there, not a stale single value
     error = max(abs(x - STEP) for x in window)

@@ -96,7 +96,9 @@ def test_controller_restart_under_a_running_plant(launcher, observer):
     reference = observer.publisher(PointStamped, "zmp/reference", 10)
     observer.wait_for_subscribers("zmp/reference", processes=[first])
     reference.publish(point(STEP))
-    time.sleep(0.5)  # mid-transient: the joints are moving
+    # Mid-transient (not a fixed sleep: a loaded machine delivers the reference late).
+    states.wait_for(lambda items: max(abs(v) for v in items[-1][1].velocity) > 0.1,
+                    timeout=10.0, processes=[plant, first], what="the joints moving")
 
     first.kill()
     killed = time.monotonic()
