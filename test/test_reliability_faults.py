@@ -122,5 +122,10 @@ def test_controller_restart_under_a_running_plant(launcher, observer):
     reference.publish(point(STEP))  # volatile topic: the new controller needs it again
     wait_settled(zmp, STEP, 0.05 * STEP, restarted, timeout=30.0, processes=live)
     # (more than twice only if a loaded machine starved the new controller for 0.2 s)
-    assert count_lines(plant.stderr, "joint_acceleration_command arriving: following it") >= 2
+    # The plant logs that it follows the new controller; on a loaded machine the line can land
+    # after the loop has settled, so wait for it (it must come).
+    observer.wait_for(lambda: count_lines(plant.stderr, "joint_acceleration_command arriving: "
+                                                        "following it") >= 2,
+                      timeout=10.0, what="the plant to log that it follows the new controller",
+                      processes=[plant])
     assert assert_commands_safe(commands.messages()) > 100
