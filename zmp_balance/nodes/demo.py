@@ -73,6 +73,7 @@ class Recorder:
         self.mcap = McapRecorder(self._file)
         self.lock = threading.Lock()
         self.t0 = time.monotonic()
+        self.t0_wall_ns = time.time_ns()  # the same instant on the clock of the header stamps
         self.series = {name: Series() for name in TOPICS}
         self.count = dict.fromkeys(TOPICS, 0)
         self.last_diagnostic: dict[str, str] = {}
@@ -96,9 +97,12 @@ class Recorder:
         def callback(data: bytes) -> None:
             now_ns = time.time_ns()
             msg = self._deserialize(data, msg_type)
-            t = time.monotonic() - self.t0
+            stamp_ns = _stamp_ns(msg, now_ns)
+            # Samples are placed by their header stamps (when they were taken), so a recorder
+            # that falls behind does not shift them; commands have no header: receive time.
+            t = (stamp_ns - self.t0_wall_ns) * 1e-9
             with self.lock:
-                self.mcap.write(channel, data, now_ns, _stamp_ns(msg, now_ns))
+                self.mcap.write(channel, data, now_ns, stamp_ns)
                 self.count[topic] += 1
                 self._decode(topic, t, msg)
         return callback
@@ -271,6 +275,11 @@ def _report(recorder: Recorder, config: ControllerConfig, args, t_step: float) -
     tj, joints = recorder.series["joint_states"].arrays()
     tc, cmd = recorder.series["joint_acceleration_command"].arrays()
     tr, ref = recorder.series["zmp/reference"].arrays()
+    # Time zero: when the loop starts moving the ZMP after the step was published (the
+    # controller's discovery of a new setpoint is not part of the tracking).
+    moved = np.nonzero((tz >= t_step) & (np.abs(zmp[:, 0]) > 1e-3 * abs(args.step)))[0]
+    if moved.size:
+        t_step = float(tz[moved[0]])
     tz, tj, tc, tr = tz - t_step, tj - t_step, tc - t_step, tr - t_step
     window = tz >= -0.5
     theta = np.interp(tz, tj, joints[:, 0]), np.interp(tz, tj, joints[:, 1])
