@@ -20,23 +20,18 @@ from __future__ import annotations
 import argparse
 import json
 import os
-import statistics
 import sys
 import tempfile
-import time
 from pathlib import Path
 
 REPO = Path(__file__).resolve().parents[1]
 
 
 def _per_call(call, number: int, repeats: int) -> tuple[float, float]:
-    samples = []
-    for _ in range(repeats):
-        start = time.perf_counter()
-        for _ in range(number):
-            call()
-        samples.append((time.perf_counter() - start) / number)
-    return statistics.median(samples), min(samples)
+    """(median, best) seconds per call: benchmarks.offline's timer."""
+    from benchmarks.offline import _time
+
+    return _time(call, repeats, number)
 
 
 def run(number: int = 20_000, repeats: int = 5) -> dict:
