@@ -34,7 +34,7 @@ setup(
             "controller = zmp_balance.nodes.controller:main",
             "plant_simulator = zmp_balance.nodes.plant_simulator:main",
             "setpoint = zmp_balance.nodes.setpoint:main",
-            "zmp_analysis = zmp_balance.cli:main",
+            "zmp_analysis = zmp_balance.analysis.cli:main",
             "demo = zmp_balance.nodes.demo:main",
         ],
     },

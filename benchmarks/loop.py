@@ -56,8 +56,8 @@ from pathlib import Path
 
 import numpy as np
 
-from zmp_balance.comparison import physics_rate_for
-from zmp_balance.processes import NodeProcess, dds_environment
+from zmp_balance.analysis.comparison import physics_rate_for
+from zmp_balance.tooling.processes import NodeProcess, dds_environment
 
 REPO = Path(__file__).resolve().parents[1]
 CONFIG = REPO / "config" / "zmp_balance.yaml"

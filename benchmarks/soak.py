@@ -1,7 +1,7 @@
 """Soak: plant, controller and a square-wave setpoint at 1 kHz for a long time.
 
     python -m benchmarks.soak --duration 600        # 10 minutes (the benchmark)
-    python -m benchmarks.soak --duration 60 --json  # what test/test_soak.py runs
+    python -m benchmarks.soak --duration 60 --json  # what test/reliability/test_soak.py runs
 
 Samples every process's resident memory (VmRSS from /proc/<pid>/status) and reads the
 controller's diagnostics (commands published per window) to count missed control periods:
@@ -22,7 +22,7 @@ import threading
 import time
 from pathlib import Path
 
-from zmp_balance.processes import NodeProcess, dds_environment, repo_config
+from zmp_balance.tooling.processes import NodeProcess, dds_environment, repo_config
 
 RATE_HZ = 1000.0
 DOMAIN_ID = 56

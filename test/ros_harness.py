@@ -1,7 +1,7 @@
 """Harness for tests that run the package's nodes as real processes over DDS.
 
 launch_testing style without launch_testing: each node is a separate process (``python -m
-zmp_balance.nodes.<node> --ros-args ...``, :class:`zmp_balance.processes.NodeProcess`) with
+zmp_balance.nodes.<node> --ros-args ...``, :class:`zmp_balance.tooling.processes.NodeProcess`) with
 ``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST`` and a ROS_DOMAIN_ID derived from the test module;
 an in-test :class:`Observer` node (its own rclpy Context and executor thread) waits for topics
 and messages (never a fixed sleep as readiness), collects messages, publishes, calls services
@@ -32,7 +32,7 @@ from typing import Any
 
 import pytest
 
-from zmp_balance.processes import NodeProcess, dds_environment
+from zmp_balance.tooling.processes import NodeProcess, dds_environment
 
 REPO = Path(__file__).resolve().parents[1]
 CONFIG = REPO / "config" / "zmp_balance.yaml"

@@ -29,7 +29,7 @@ from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.signals import SignalHandlerOptions
 
-from zmp_balance.design import LqDesignError
+from zmp_balance.control.design import LqDesignError
 from zmp_balance.params import (
     ROS_BUILTIN_PARAMETERS,
     ParameterError,

@@ -16,8 +16,9 @@ Publishes:
 
 ``loop_mode: timer`` computes u = −K x at ``control_rate_hz``; ``on_state`` in each joint_states
 callback (a watchdog timer at 4/state_timeout Hz then covers a lost stream). Nothing is
-published until a joint state and a measured ZMP have arrived; see ``zmp_balance.supervisor``
-for the safe mode and the bumpless resume. A parameter change of the robot, the weights or
+published until a joint state and a measured ZMP have arrived; see
+``zmp_balance.control.supervisor`` for the safe mode and the bumpless resume. A parameter
+change of the robot, the weights or
 ``design`` re-designs K inside the parameter callback (about 2 ms, outside the control
 callback) and swaps it in one assignment; an invalid set is refused with the reason and the
 running gain stays.
@@ -38,8 +39,9 @@ from rclpy.serialization import deserialize_message
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 
-from zmp_balance.control import ServoController
-from zmp_balance.design import LqDesign, LqDesignError, two_mass_servo_design
+from zmp_balance.control.design import LqDesign, LqDesignError, two_mass_servo_design
+from zmp_balance.control.law import ServoController
+from zmp_balance.control.supervisor import LoopStats, Mode, Supervisor, Throttle
 from zmp_balance.nodes.common import (
     COMMAND_QOS,
     RELIABLE_QOS,
@@ -50,7 +52,6 @@ from zmp_balance.nodes.common import (
     run,
 )
 from zmp_balance.params import CONTROLLER, ControllerConfig, ParameterError
-from zmp_balance.supervisor import LoopStats, Mode, Supervisor, Throttle
 
 __all__ = ["ControllerNode", "design_for", "main", "point_stamped_x"]
 

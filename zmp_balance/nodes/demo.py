@@ -25,10 +25,10 @@ from pathlib import Path
 
 import numpy as np
 
+from zmp_balance.analysis.simulation import Reference, simulate_sampled, step_metrics
 from zmp_balance.params import ControllerConfig, load_parameter_file
-from zmp_balance.processes import NodeProcess, config_path, dds_environment
-from zmp_balance.recording import McapRecorder
-from zmp_balance.simulation import Reference, simulate_sampled, step_metrics
+from zmp_balance.tooling.processes import NodeProcess, config_path, dds_environment
+from zmp_balance.tooling.recording import McapRecorder
 
 TOPICS = {
     "joint_states": "sensor_msgs/msg/JointState",
@@ -287,7 +287,7 @@ def _report(recorder: Recorder, config: ControllerConfig, args, t_step: float) -
     measured = step_metrics(tz[window], zmp[window, 0], np.column_stack(theta)[window], u[window],
                             args.step, 0.0, 0.0)
     rate = config.control_rate_hz
-    from zmp_balance.design import two_mass_servo_design
+    from zmp_balance.control.design import two_mass_servo_design
 
     design = two_mass_servo_design(config.robot, config.weights,
                                    rate if config.design == "discrete" else None)

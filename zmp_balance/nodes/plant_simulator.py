@@ -13,8 +13,8 @@ Publishes at ``publish_rate_hz`` (reliable depth 1):
 Service:
   ``~/push`` (std_srvs/Trigger) applies ``push.impulse``.
 
-Each timer callback advances the physics (``zmp_balance.plant``) by the elapsed wall time in
-fixed steps of 1/physics_rate_hz, catching up at most 0.1 s when it was late.
+Each timer callback advances the physics (``zmp_balance.plants.point_mass``) by the elapsed
+wall time in fixed steps of 1/physics_rate_hz, catching up at most 0.1 s when it was late.
 """
 
 from __future__ import annotations
@@ -30,6 +30,7 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Bool, Float64MultiArray
 from std_srvs.srv import Trigger
 
+from zmp_balance.control.supervisor import Throttle
 from zmp_balance.nodes.common import (
     EVENT_QOS,
     LATCHED_QOS,
@@ -41,8 +42,7 @@ from zmp_balance.nodes.common import (
     run,
 )
 from zmp_balance.params import PLANT, ParameterError, PlantConfig
-from zmp_balance.plant import PlantSimulator
-from zmp_balance.supervisor import Throttle
+from zmp_balance.plants.point_mass import PlantSimulator
 
 __all__ = ["PlantSimulatorNode", "main"]
 

@@ -1,6 +1,6 @@
 """The setpoint node: publishes the ZMP reference ``zmp/reference`` (geometry_msgs/PointStamped).
 
-x = p_ref(t) [m] in ``frame_id`` at ``rate_hz``, from ``zmp_balance.reference``: one value
+x = p_ref(t) [m] in ``frame_id`` at ``rate_hz``, from ``zmp_balance.control.reference``: one value
 (``--ros-args -p value:=0.1``, profile ``constant``) or a profile ``step``, ``square`` or
 ``sine`` (``amplitude``, ``offset``, ``period``, ``step_time``; t counts from the node's
 start). QoS: reliable, transient-local, depth 1 (a controller started later gets the current
@@ -17,9 +17,9 @@ from typing import Any
 from geometry_msgs.msg import PointStamped
 from rclpy.node import Node
 
+from zmp_balance.control.reference import ReferenceProfile
 from zmp_balance.nodes.common import LATCHED_QOS, declare_parameters, read_parameters, run
 from zmp_balance.params import SETPOINT, SetpointConfig
-from zmp_balance.reference import ReferenceProfile
 
 __all__ = ["SetpointNode", "main"]
 

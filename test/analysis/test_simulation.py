@@ -1,0 +1,144 @@
+"""Closed-loop simulation and the step metrics: the paper's Fig. 7 claims."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+import scipy.integrate
+
+from zmp_balance.analysis.simulation import (
+    Reference,
+    simulate_linear,
+    simulate_sampled,
+    step_metrics,
+)
+from zmp_balance.control.design import two_mass_servo_design
+from zmp_balance.control.model import linear_zmp
+from zmp_balance.params import RobotParameters
+
+ROBOT = RobotParameters()
+
+
+@pytest.fixture(scope="module")
+def design():
+    return two_mass_servo_design()
+
+
+@pytest.fixture(scope="module")
+def fig7(design):
+    return simulate_linear(design, Reference("step", 0.1), duration=10.0)
+
+
+def test_linear_simulation_matches_an_independent_ode_solution(design, fig7):
+    # ẋ = A x + B u + e_z p_ref, u = −K x, integrated by an adaptive RK with tight tolerances.
+    a, b = design.servo.system.A, design.servo.system.B
+
+    def rhs(t, x):
+        u = -design.K @ x
+        dx = a @ x + b @ u
+        dx[4] += 0.1
+        return dx
+
+    sol = scipy.integrate.solve_ivp(rhs, (0.0, 10.0), np.zeros(6), t_eval=fig7.t[::250],
+                                    rtol=1e-10, atol=1e-12)
+    assert fig7.x[::250] == pytest.approx(sol.y.T, abs=1e-8)
+    # p = C1 θ + D u, independently through the model's linear ZMP.
+    for k in range(0, fig7.t.size, 500):
+        th1, th2 = fig7.x[k, :2]
+        assert fig7.p[k] == pytest.approx(linear_zmp(ROBOT, th1, th2, *fig7.u[k]), abs=1e-12)
+
+
+def test_steady_state_tracks_the_reference_and_straightens_the_upper_body(design):
+    result = simulate_linear(design, Reference("step", 0.1), duration=25.0)
+    assert result.p[-1] == pytest.approx(0.1, abs=1e-6)
+    assert abs(result.theta[-1, 1]) < 1e-5  # θ2 → 0 thanks to v = ∫θ2
+    # All the ZMP then comes from the ankle: θ1 = p / C1[0].
+    assert result.theta[-1, 0] == pytest.approx(0.1 / (1.0 + 40 * 0.5 / 70), rel=1e-4)
+    assert np.max(np.abs(result.dtheta[-1])) < 1e-5
+
+
+def test_fig7_quick_tracking(fig7):
+    m = fig7.metrics
+    assert m is not None
+    assert 0.5 < m.rise_time < 3.0
+    assert m.settling_time < 4.0
+    assert m.zmp_final == pytest.approx(0.1, abs=1e-4)
+
+
+def test_fig7_large_upper_body_motion(fig7):
+    m = fig7.metrics
+    # "the second link ... moves in a large way so that the input of the first link can be
+    # suppressed" (Fig. 7(a), (c)).
+    assert m.theta2_peak > 2.5 * m.theta1_peak
+    assert m.u_peak[1] > 2.5 * m.u_peak[0]
+
+
+def test_fig7_brief_opposite_direction_transient(fig7):
+    m = fig7.metrics
+    assert 0.0 < m.undershoot < 0.2 * 0.1  # present but small
+    negative = fig7.t[fig7.p < 0.0]
+    assert negative.size and negative.max() < 1.0  # over within the first second
+    assert np.all(fig7.p[fig7.t >= 1.0] > 0.0)
+
+
+def test_sampled_linear_plant_converges_to_the_continuous_simulation(design, fig7):
+    sampled = simulate_sampled(design, ROBOT, Reference("step", 0.1), duration=10.0,
+                               rate_hz=1000.0, physics_rate_hz=1000.0, zmp_model="linear")
+    assert np.max(np.abs(sampled.p - fig7.p)) < 2e-3
+    assert sampled.metrics.undershoot == pytest.approx(fig7.metrics.undershoot, rel=0.02)
+
+
+def test_nonlinear_plant_is_linear_for_small_steps(design):
+    step = 1e-3
+    nonlinear = simulate_sampled(design, ROBOT, Reference("step", step), duration=5.0,
+                                 rate_hz=1000.0, zmp_model="nonlinear")
+    linear = simulate_sampled(design, ROBOT, Reference("step", step), duration=5.0,
+                              rate_hz=1000.0, zmp_model="linear")
+    assert np.max(np.abs(nonlinear.p - linear.p)) / step < 2e-2
+
+
+@pytest.mark.parametrize("rate", [100.0, 200.0, 500.0, 1000.0])
+def test_discrete_designs_track_on_the_nonlinear_plant(rate):
+    design = two_mass_servo_design(ROBOT, rate_hz=rate)
+    result = simulate_sampled(design, ROBOT, Reference("step", 0.1), duration=12.0,
+                              rate_hz=rate, zmp_model="nonlinear", limits=(10.0, 30.0))
+    m = result.metrics
+    assert m.zmp_final == pytest.approx(0.1, abs=1e-4)
+    assert abs(m.theta2_final) < 1e-3
+    assert m.settling_time < 4.0
+
+
+def test_step_metrics_of_a_known_signal():
+    t = np.linspace(0.0, 10.0, 100001)
+    p = 0.1 * (1.0 - np.exp(-t))  # rise: 1 − e^{−t} = 0.9; settling: e^{−t} = 0.02
+    theta = np.column_stack([np.sin(t), 2.0 * np.cos(t)])
+    u = np.column_stack([-3.0 * np.ones_like(t), t])
+    m = step_metrics(t, p, theta, u, 0.1)
+    assert m.rise_time == pytest.approx(math.log(10.0), abs=1e-4)
+    assert m.settling_time == pytest.approx(math.log(50.0), abs=1e-4)
+    assert m.undershoot == 0.0
+    assert m.theta1_peak == pytest.approx(1.0, abs=1e-6) and m.theta2_peak == pytest.approx(2.0)
+    assert m.u_peak == pytest.approx((3.0, 10.0))
+    dip = p - 0.05 * np.sin(math.pi * t) * (t < 1.0)  # starts backwards: slope 0.1 − 0.05π
+    assert step_metrics(t, dip, theta, u, 0.1).undershoot == pytest.approx(-dip.min())
+    assert -dip.min() > 0.005
+    negative = step_metrics(t, -p, theta, u, -0.1)  # a step backwards undershoots forwards
+    assert negative.rise_time == pytest.approx(math.log(10.0), abs=1e-4)
+    with pytest.raises(ValueError):
+        step_metrics(t, p, theta, u, 0.0)
+
+
+def test_ramp_and_sine_references(design):
+    ramp = simulate_linear(design, Reference("ramp", 0.02), duration=10.0)
+    assert ramp.metrics is None
+    # A type-1 servo follows a ramp with a constant lag: the error settles, it does not grow.
+    error = ramp.p_ref - ramp.p
+    assert abs(error[-1] - error[-2000]) < 1e-4
+    sine = simulate_linear(design, Reference("sine", 0.05, period=20.0), duration=20.0)
+    assert np.max(np.abs(sine.p_ref - sine.p)[sine.t > 5.0]) < 0.02
+    with pytest.raises(ValueError, match="profile"):
+        Reference("triangle")
+    with pytest.raises(ValueError, match="duration"):
+        simulate_linear(design, duration=0.0)

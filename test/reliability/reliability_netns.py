@@ -1,0 +1,309 @@
+"""Plant and controller in two network namespaces joined by a veth pair (10.231.0.1/.2/24, only
+inside those namespaces), DDS discovery over the veth (ROS_AUTOMATIC_DISCOVERY_RANGE=SUBNET:
+multicast on the veth, which is all a namespace has besides its loopback).
+
+Faults on the link:
+* loss: iptables ``-m statistic --mode random --probability p -j DROP`` on INPUT of each side's
+  veth (INPUT, not OUTPUT: a DROP in OUTPUT makes the sender's sendto() fail with EPERM);
+  every packet is dropped independently: DDS data, heartbeats and discovery alike;
+* delay: the kernel here has no netem, so a relay node
+  (test/reliability/reliability_relay.py) in the plant's namespace holds every joint state,
+  ZMP and command for ``delay`` seconds (the loop
+  sees twice that, plus the transport's own);
+* partition: ``ip link set dev <veth> down`` in one namespace.
+
+Run as a script for the delay/loss sweep reported in docs/safety.md:
+    python test/reliability/reliability_netns.py --sweep
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import shutil
+import subprocess
+import sys
+import tempfile
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+HERE = Path(__file__).resolve().parent
+REPO = HERE.parents[1]
+sys.path.insert(0, str(REPO))
+
+from zmp_balance.tooling.processes import NodeProcess  # noqa: E402
+
+CONFIG = REPO / "config" / "zmp_balance.yaml"
+PLANT_UPSTREAM = ("-r", "joint_states:=upstream/joint_states",
+                  "-r", "zmp/measured:=upstream/zmp/measured",
+                  "-r", "joint_acceleration_command:=upstream/joint_acceleration_command")
+
+
+class NetnsUnavailableError(RuntimeError):
+    pass
+
+
+def _ip(*args: str, check: bool = True) -> subprocess.CompletedProcess:
+    return subprocess.run(["ip", *args], check=check, capture_output=True, text=True)
+
+
+@dataclass
+class NetnsPair:
+    """Two namespaces ``<prefix>_a`` (plant side, 10.231.0.1) and ``<prefix>_b`` (controller
+    side, 10.231.0.2) joined by veth ``<tag>a`` / ``<tag>b``. Use as a context manager."""
+
+    prefix: str
+    tag: str
+    _rx_baseline: dict | None = None
+
+    @property
+    def a(self) -> str:
+        return f"{self.prefix}_a"
+
+    @property
+    def b(self) -> str:
+        return f"{self.prefix}_b"
+
+    @property
+    def veth_a(self) -> str:
+        return f"{self.tag}a"
+
+    @property
+    def veth_b(self) -> str:
+        return f"{self.tag}b"
+
+    @classmethod
+    def create(cls, prefix: str | None = None) -> NetnsPair:
+        if os.geteuid() != 0:
+            raise NetnsUnavailableError("network namespace tests need root (CI runs as root)")
+        if shutil.which("ip") is None:
+            raise NetnsUnavailableError("'ip' (iproute2) is not installed")
+        pid = os.getpid()
+        pair = cls(prefix or f"zmpb_{pid}", f"zb{pid % 10**7}")
+        pair.destroy()  # leftovers of a crashed run with the same pid
+        try:
+            _ip("netns", "add", pair.a)
+            _ip("netns", "add", pair.b)
+            _ip("link", "add", pair.veth_a, "type", "veth", "peer", "name", pair.veth_b)
+            for ns, dev, address in ((pair.a, pair.veth_a, "10.231.0.1/24"),
+                                     (pair.b, pair.veth_b, "10.231.0.2/24")):
+                _ip("link", "set", dev, "netns", ns)
+                _ip("-n", ns, "addr", "add", address, "dev", dev)
+                _ip("-n", ns, "link", "set", "lo", "up")
+                _ip("-n", ns, "link", "set", dev, "up")
+        except subprocess.CalledProcessError as error:
+            pair.destroy()
+            raise NetnsUnavailableError(f"could not build the namespaces: {error.stderr.strip()}"
+                                   ) from None
+        return pair
+
+    def destroy(self) -> None:
+        for ns in (self.a, self.b):
+            _ip("netns", "del", ns, check=False)
+        _ip("link", "del", self.veth_a, check=False)  # if it never reached a namespace
+
+    def __enter__(self) -> NetnsPair:
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.destroy()
+
+    # -- link faults -----------------------------------------------------------------------
+
+    def set_loss(self, probability: float) -> None:
+        """Drop each packet arriving on either veth with ``probability`` (0 removes it)."""
+        if probability > 0.0 and shutil.which("iptables") is None:
+            raise NetnsUnavailableError("iptables is not installed (.ci/run installs it)")
+        self._rx_baseline = self._rx_packets()
+        for ns, dev in ((self.a, self.veth_a), (self.b, self.veth_b)):
+            if shutil.which("iptables") is not None:
+                subprocess.run(["ip", "netns", "exec", ns, "iptables", "-F", "INPUT"],
+                               check=True, capture_output=True)
+            if probability > 0.0:
+                subprocess.run(["ip", "netns", "exec", ns, "iptables", "-A", "INPUT", "-i", dev,
+                                "-m", "statistic", "--mode", "random", "--probability",
+                                f"{probability:.4f}", "-j", "DROP"], check=True,
+                               capture_output=True)
+
+    def _rx_packets(self) -> dict[str, int]:
+        return {side: int(subprocess.run(["ip", "netns", "exec", ns, "cat",
+                                          f"/sys/class/net/{dev}/statistics/rx_packets"],
+                                         check=True, capture_output=True, text=True).stdout)
+                for side, ns, dev in (("a", self.a, self.veth_a), ("b", self.b, self.veth_b))}
+
+    def loss_counters(self) -> dict[str, tuple[int, int]]:
+        """{side: (packets received on the veth since set_loss, packets the rule dropped)}."""
+        counters = {}
+        now = self._rx_packets()
+        base = self._rx_baseline or dict.fromkeys(now, 0)
+        for side, ns in (("a", self.a), ("b", self.b)):
+            rx = now[side] - base[side]
+            listing = subprocess.run(["ip", "netns", "exec", ns, "iptables", "-L", "INPUT",
+                                      "-v", "-x", "-n"], capture_output=True, text=True).stdout
+            dropped = sum(int(line.split()[0]) for line in listing.splitlines()
+                          if "DROP" in line)
+            counters[side] = (rx, dropped)
+        return counters
+
+    def set_link(self, up: bool) -> None:
+        _ip("-n", self.b, "link", "set", self.veth_b, "up" if up else "down")
+
+    # -- processes -------------------------------------------------------------------------
+
+    def environment(self, domain_id: int) -> dict[str, str]:
+        env = dict(os.environ)
+        env.update({"ROS_AUTOMATIC_DISCOVERY_RANGE": "SUBNET", "ROS_DOMAIN_ID": str(domain_id),
+                    "RMW_IMPLEMENTATION": env.get("RMW_IMPLEMENTATION", "rmw_fastrtps_cpp"),
+                    "PYTHONUNBUFFERED": "1", "RCUTILS_COLORIZED_OUTPUT": "0",
+                    "PYTHONPATH": str(REPO) + os.pathsep + env.get("PYTHONPATH", "")})
+        env.pop("ROS_STATIC_PEERS", None)
+        return env
+
+    def start(self, ns: str, name: str, module_or_script: str, ros_args: list[str],
+              domain_id: int, log_dir: Path, options: tuple[str, ...] = ()) -> NodeProcess:
+        """``python -m module`` (or ``python script.py options``) inside ``ns``; NodeProcess
+        appends ``--ros-args ros_args``."""
+        target = (["-m", module_or_script] if not module_or_script.endswith(".py")
+                  else [module_or_script])
+        command = ["ip", "netns", "exec", ns, sys.executable, *target, *options]
+        process = NodeProcess(name, ros_args, self.environment(domain_id), log_dir / name,
+                              executable=command)
+        return process.start()
+
+
+# -- one run of the loop across the namespaces --------------------------------------------------
+
+
+@dataclass
+class LoopRun:
+    record: dict
+    relay_stats: dict | None
+    loss: dict[str, tuple[int, int]]
+    processes: list[NodeProcess]
+
+
+def run_loop(pair: NetnsPair, log_dir: Path, domain_id: int, *, duration: float,
+             reference: float, delay: float = 0.0, loss: float = 0.0, rate_hz: float = 250.0,
+             partition: tuple[float, float] | None = None) -> LoopRun:
+    """Plant (+ relay) in namespace a, controller and probe in b. Once the loop is live the
+    probe publishes ``reference`` and records for ``duration`` s. ``partition`` = (start,
+    length) s after the reference: the veth goes down for that long. Every process is stopped
+    before returning; times in the record are s since the probe started."""
+    log_dir.mkdir(parents=True, exist_ok=True)
+    plant_params = log_dir / "plant.yaml"
+    plant_params.write_text(f"/**/plant_simulator:\n  ros__parameters:\n"
+                            f"    publish_rate_hz: {rate_hz}\n")
+    ctrl_params = log_dir / "controller.yaml"
+    ctrl_params.write_text(f"/**/controller:\n  ros__parameters:\n"
+                           f"    control_rate_hz: {rate_hz}\n    diagnostics_rate_hz: 10.0\n")
+    out = log_dir / "probe.json"
+    processes: list[NodeProcess] = []
+    pair.set_loss(loss)
+    try:
+        plant_args = ["--params-file", str(CONFIG), "--params-file", str(plant_params)]
+        if delay > 0.0:
+            plant_args += list(PLANT_UPSTREAM)
+            processes.append(pair.start(pair.a, "relay", str(HERE / "reliability_relay.py"),
+                                        [], domain_id, log_dir, ("--delay", f"{delay}")))
+        processes.append(pair.start(pair.a, "plant_simulator",
+                                    "zmp_balance.nodes.plant_simulator", plant_args,
+                                    domain_id, log_dir))
+        processes.append(pair.start(pair.b, "controller", "zmp_balance.nodes.controller",
+                                    ["--params-file", str(CONFIG), "--params-file",
+                                     str(ctrl_params)], domain_id, log_dir))
+        probe = pair.start(pair.b, "probe", str(HERE / "reliability_probe.py"), [], domain_id,
+                           log_dir, ("--out", str(out), "--duration", f"{duration}",
+                                     "--reference", f"{reference}"))
+        processes.append(probe)
+        ready = Path(str(out) + ".ready")
+        _wait_for_file(ready, processes, timeout=60.0)
+        began = time.monotonic()  # ~ when the reference went out
+        if partition is not None:
+            start, length = partition
+            _sleep_until(began + start, processes)
+            pair.set_link(False)
+            _sleep_until(began + start + length, processes)
+            pair.set_link(True)
+        assert probe.process is not None
+        probe.process.wait(timeout=duration + 60.0)
+    finally:
+        stats = None
+        for process in reversed(processes):
+            if process.process is not None:
+                process.stop(timeout=10.0)
+        for process in processes:
+            if process.node == "relay":
+                lines = [ln for ln in process.stdout.splitlines() if ln.startswith("{")]
+                stats = json.loads(lines[-1]) if lines else None
+        counters = pair.loss_counters() if loss > 0.0 else {}
+        pair.set_loss(0.0)
+    record = json.loads(out.read_text()) if out.is_file() else {}
+    return LoopRun(record, stats, counters, processes)
+
+
+def _wait_for_file(path: Path, processes: list[NodeProcess], timeout: float) -> None:
+    deadline = time.monotonic() + timeout
+    while not path.exists():
+        if time.monotonic() > deadline:
+            raise RuntimeError(f"the loop did not come up within {timeout:g} s")
+        _sleep_until(time.monotonic() + 0.05, processes)
+
+
+def _sleep_until(deadline: float, processes: list[NodeProcess]) -> None:
+    while time.monotonic() < deadline:
+        for process in processes:
+            if not process.running:
+                raise RuntimeError(f"{process.node} exited early ({process.process.returncode}):"
+                                   f" {process.stderr[-500:]}")
+        time.sleep(0.05)
+
+
+def tracking_error(record: dict, reference: float, start: float, end: float) -> float:
+    """Largest |ZMP − reference| between ``start`` and ``end`` s after the reference went out."""
+    sent = record.get("reference_sent")
+    if sent is None:
+        return float("inf")
+    window = [x for t, x in record["zmp"] if sent + start <= t <= sent + end]
+    if len(window) < 20:  # too few samples to say anything
+        return float("inf")
+    return max(abs(x - reference) for x in window)
+
+
+def _sweep(chosen: str | None = None) -> int:
+    reference = 0.1
+    cases = [tuple(float(x) for x in case.split(":")) for case in chosen.split(",")] \
+        if chosen else [(0.0, 0.0), (0.02, 0.0), (0.06, 0.0), (0.1, 0.0), (0.15, 0.0), (0.2, 0.0),
+             (0.3, 0.0), (0.0, 0.4), (0.0, 0.7), (0.0, 0.9), (0.0, 0.95), (0.02, 0.5),
+             (0.1, 0.5)]
+    with NetnsPair.create() as pair, tempfile.TemporaryDirectory() as tmp:
+        for k, (delay, loss) in enumerate(cases):
+            try:
+                run = run_loop(pair, Path(tmp) / f"{k:02d}", 69, duration=9.0,
+                               reference=reference, delay=delay, loss=loss)
+            except RuntimeError as error:  # e.g. discovery never completed over the link
+                print(json.dumps({"delay_each_way_ms": delay * 1e3, "loss": loss,
+                                  "tracked": False, "error": str(error)}), flush=True)
+                continue
+            error = tracking_error(run.record, reference, 6.0, 7.0)
+            peak = tracking_error(run.record, reference, 0.0, 7.0)
+            measured_loss = {side: round(d / rx, 3) if rx else None
+                             for side, (rx, d) in run.loss.items()}
+            delays = ({k: round(v["delay_mean_ms"] or 0.0, 2) for k, v in run.relay_stats.items()}
+                      if run.relay_stats else None)
+            print(json.dumps({"delay_each_way_ms": delay * 1e3, "loss": loss,
+                              "zmp_samples": len(run.record.get("zmp", [])),
+                              "measured_loss": measured_loss, "relay_delay_mean_ms": delays,
+                              "error_6_to_7s_m": round(error, 5), "max_error_m": round(peak, 4),
+                              "tracked": error < 0.05 * reference}), flush=True)
+    return 0
+
+
+if __name__ == "__main__":
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--sweep", action="store_true")
+    parser.add_argument("--cases", help="delay_s:loss,... (default: the documented sweep)")
+    arguments = parser.parse_args()
+    if arguments.sweep:
+        raise SystemExit(_sweep(arguments.cases))

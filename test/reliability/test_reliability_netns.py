@@ -1,0 +1,86 @@
+"""Plant and controller in two network namespaces joined by a veth pair (see
+test/reliability/reliability_netns.py): the loop stays stable with message delay and loss on
+the link, and
+a partition (veth down) gives safe mode on the controller and the command timeout on the plant,
+then recovery. Needs root and iproute2 (+ iptables for loss): without them these tests FAIL,
+they never skip (CI runs as root). ROS_DOMAIN_ID 54 inside the namespaces only."""
+
+from __future__ import annotations
+
+import math
+
+import pytest
+from reliability_netns import NetnsPair, NetnsUnavailableError, run_loop, tracking_error
+from reliability_support import LIMITS, count_lines
+
+pytestmark = [pytest.mark.netns, pytest.mark.dds, pytest.mark.slow]
+
+DOMAIN = 54
+STEP = 0.1
+
+
+@pytest.fixture(scope="module")
+def pair():
+    try:
+        namespaces = NetnsPair.create()
+    except NetnsUnavailableError as error:
+        pytest.fail(f"network namespaces unavailable: {error}")
+    try:
+        yield namespaces
+    finally:
+        namespaces.destroy()
+
+
+def _commands_safe(record: dict) -> int:
+    for _, u1, u2 in record["commands"]:
+        assert math.isfinite(u1) and math.isfinite(u2) and abs(u1) <= LIMITS[0] \
+            and abs(u2) <= LIMITS[1], (u1, u2)
+    return len(record["commands"])
+
+
+def _clean_exits(run) -> None:
+    for process in run.processes:
+        assert process.process.returncode == 0 and "Traceback" not in process.stderr, (
+            process.node, process.process.returncode, process.stderr[-800:])
+
+
+def test_the_loop_tracks_a_step_across_a_delayed_lossy_link(pair, tmp_path):
+    delay, loss = 0.005, 0.2  # each way; the sweep in docs/safety.md goes further
+    duration = 9.0
+    run = run_loop(pair, tmp_path, DOMAIN, duration=duration, reference=STEP, delay=delay,
+                   loss=loss)
+    _clean_exits(run)
+    assert _commands_safe(run.record) > 500
+    # The mechanisms did what they say: measured delay and loss.
+    for lane, stats in run.relay_stats.items():
+        assert 1e3 * delay <= stats["delay_mean_ms"] <= 1e3 * delay + 3.0, (lane, stats)
+    for side, (received, dropped) in run.loss.items():
+        assert received > 1000 and 0.12 <= dropped / received <= 0.28, (side, received, dropped)
+    error = tracking_error(run.record, STEP, duration - 1.5, duration - 0.5)  # settled
+    assert error < 0.05 * STEP, f"ZMP error {error:.4g} m with {delay * 1e3:g} ms, {loss:.0%}"
+
+
+def test_a_partition_gives_safe_mode_then_recovery(pair, tmp_path):
+    start, length = 2.0, 1.0  # s after the reference
+    duration = 10.0
+    run = run_loop(pair, tmp_path, DOMAIN, duration=duration, reference=STEP,
+                   partition=(start, length))
+    sent = run.record["reference_sent"]
+    _clean_exits(run)
+    assert _commands_safe(run.record) > 500
+    diagnostics = run.record["diagnostics"]
+    # (diagnostics are published in namespace b, next to the controller: the probe sees them
+    # through the partition)
+    during = [v["watchdog"] for t, v in diagnostics
+              if sent + start + 0.3 <= t <= sent + start + length]
+    assert during and all(w == "safe" for w in during), during
+    before = [v["watchdog"] for t, v in diagnostics if sent + start - 0.5 <= t < sent + start]
+    after = [v for t, v in diagnostics if t > sent + start + length + 1.0]
+    assert before and before[-1] == "active", before
+    assert after and after[-1]["watchdog"] == "active", after[-1]
+    assert int(after[-1]["safe_mode_entries"]) >= 1 and int(after[-1]["resumes"]) >= 1
+    plant = next(p for p in run.processes if p.node == "plant_simulator")
+    assert count_lines(plant.stderr, "no joint_acceleration_command for 0.2 s") >= 1
+    assert count_lines(plant.stderr, "joint_acceleration_command arriving: following it") >= 2
+    error = tracking_error(run.record, STEP, duration - 1.5, duration - 0.5)
+    assert error < 0.05 * STEP, f"ZMP error {error:.4g} m after the partition healed"

@@ -1,0 +1,263 @@
+"""Servo augmentation (eq. 10) and LQ design with output weighting (eq. 11-12).
+
+The augmented state is x = [q, z, v] with z = ∫(p_ref − p) dt and v = ∫θ2 dt (eq. 10). The
+cost J = ∫ p W p + xᵀ Q̃ x + uᵀ R̃ u dt, with p = C x + D u, expands to
+
+    J = ∫ xᵀ Q x + 2 xᵀ S u + uᵀ R u dt,
+    Q = Cᵀ W C + Q̃,   R = Dᵀ W D + R̃,   S = Cᵀ W D,
+
+and has an optimum when R > 0 and Q − S R⁻¹ Sᵀ ≥ 0 (eq. 12). The optimal law is u = −K x with
+K = R⁻¹ (Bᵀ P + Sᵀ), P solving the Riccati equation with cross term
+
+    Aᵀ P + P A − (P B + S) R⁻¹ (Bᵀ P + Sᵀ) + Q = 0.
+
+:func:`discrete_lq_servo` designs for a sampled controller: zero-order hold on the augmented
+plant and the same continuous cost integrated exactly over one period (Van Loan), so the cross
+term is kept and the design converges to the continuous one as the period shrinks.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.linalg
+
+from zmp_balance.control.model import LinearSystem, one_mass_model, two_mass_model
+from zmp_balance.params import LqWeights, RobotParameters
+
+__all__ = [
+    "INPUT_NAMES",
+    "STATE_NAMES",
+    "LqDesign",
+    "LqDesignError",
+    "ServoPlant",
+    "augment_servo",
+    "discrete_lq_servo",
+    "lq_servo",
+    "one_mass_servo_design",
+    "output_weighted_cost",
+    "riccati_residual",
+    "two_mass_servo_design",
+]
+
+STATE_NAMES = ("theta1", "theta2", "dtheta1", "dtheta2", "z", "v")
+INPUT_NAMES = ("ddtheta1", "ddtheta2")
+
+
+class LqDesignError(ValueError):
+    """The weights admit no LQ solution; the message names the violated condition."""
+
+
+@dataclass(frozen=True)
+class ServoPlant:
+    """Augmented plant of eq. (10) and the ZMP output p = C x + D u used by the cost.
+
+    ``system.C``/``system.D`` give p (not the paper's y = z, which only names the tracked
+    integral); ``z_index`` and ``v_index`` locate the integrators (``v_index`` is None for
+    the one-mass servo, which has no upper body).
+    """
+
+    system: LinearSystem
+    z_index: int
+    v_index: int | None
+
+
+def augment_servo(plant: LinearSystem, angle_index: int | None = 1) -> ServoPlant:
+    """Eq. (10): append z = ∫(p_ref − p) dt and, if ``angle_index`` is given, v = ∫q[i] dt.
+
+    ż = −C q − D u (+ p_ref, the exogenous input, left out of A and B), v̇ = 1₂ q.
+    """
+    if plant.n_outputs != 1:
+        raise ValueError(f"plant must have one output (the ZMP p), has {plant.n_outputs}")
+    n, m = plant.n_states, plant.n_inputs
+    rows = [np.hstack([plant.A, np.zeros((n, 1))]), np.hstack([-plant.C, np.zeros((1, 1))])]
+    b_rows = [plant.B, -plant.D]
+    if angle_index is not None:
+        if not 0 <= angle_index < n:
+            raise ValueError(f"angle_index {angle_index} outside the plant state (0..{n - 1})")
+        selector = np.zeros((1, n + 1))
+        selector[0, angle_index] = 1.0
+        rows = [np.hstack([r, np.zeros((r.shape[0], 1))]) for r in rows]
+        rows.append(np.hstack([selector, np.zeros((1, 1))]))
+        b_rows.append(np.zeros((1, m)))
+    a = np.vstack(rows)
+    extra = a.shape[0] - n
+    c = np.hstack([plant.C, np.zeros((1, extra))])
+    system = LinearSystem(A=a, B=np.vstack(b_rows), C=c, D=plant.D)
+    return ServoPlant(system, z_index=n, v_index=None if angle_index is None else n + 1)
+
+
+def output_weighted_cost(servo: ServoPlant, weights: LqWeights
+                         ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Q, R, S of eq. (11) from W, Q̃, R̃; checks sizes, R > 0 and Q − S R⁻¹ Sᵀ ≥ 0 (eq. 12)."""
+    sys = servo.system
+    n, m = sys.n_states, sys.n_inputs
+    if weights.Q_tilde.shape != (n, n):
+        raise LqDesignError(f"Q_tilde must be {n}x{n} for this servo, got "
+                            f"{weights.Q_tilde.shape[0]}x{weights.Q_tilde.shape[1]}")
+    if weights.R_tilde.shape != (m, m):
+        raise LqDesignError(f"R_tilde must be {m}x{m} for this servo, got "
+                            f"{weights.R_tilde.shape[0]}x{weights.R_tilde.shape[1]}")
+    w = weights.W
+    q = w * sys.C.T @ sys.C + weights.Q_tilde
+    r = w * sys.D.T @ sys.D + weights.R_tilde
+    s = w * sys.C.T @ sys.D
+    r = 0.5 * (r + r.T)
+    min_r = float(np.min(np.linalg.eigvalsh(r)))
+    if min_r <= 1e-12 * max(1.0, float(np.max(np.abs(r)))):
+        raise LqDesignError(f"R = D^T W D + R_tilde must be positive definite; smallest "
+                            f"eigenvalue {min_r:.3g}")
+    return 0.5 * (q + q.T), r, s
+
+
+def existence_min_eigenvalue(q: np.ndarray, r: np.ndarray, s: np.ndarray) -> float:
+    """Smallest eigenvalue of Q − S R⁻¹ Sᵀ; eq. (12) asks for it to be >= 0."""
+    schur = q - s @ np.linalg.solve(r, s.T)
+    return float(np.min(np.linalg.eigvalsh(0.5 * (schur + schur.T))))
+
+
+@dataclass(frozen=True)
+class LqDesign:
+    """Result of an LQ servo design: u = −K x.
+
+    K: gain (m×n, rows u, columns x). P: Riccati solution. closed_loop_poles: eigenvalues of
+    A − B K (s-plane) or, for a discrete design, of Ad − Bd K (z-plane); ``poles_s`` always gives
+    s-plane values (log(z)/dt for a discrete design). existence_min_eig: eq. (12)'s margin.
+    dt: control period [s], None for a continuous design.
+    """
+
+    K: np.ndarray
+    P: np.ndarray
+    closed_loop_poles: np.ndarray
+    Q: np.ndarray
+    R: np.ndarray
+    S: np.ndarray
+    existence_min_eig: float
+    servo: ServoPlant
+    weights: LqWeights
+    dt: float | None = None
+    Ad: np.ndarray | None = None
+    Bd: np.ndarray | None = None
+    Qd: np.ndarray | None = None
+    Rd: np.ndarray | None = None
+    Sd: np.ndarray | None = None
+
+    @property
+    def poles_s(self) -> np.ndarray:
+        if self.dt is None:
+            return self.closed_loop_poles
+        return np.log(self.closed_loop_poles.astype(complex)) / self.dt
+
+    @property
+    def is_stable(self) -> bool:
+        if self.dt is None:
+            return bool(np.all(self.closed_loop_poles.real < 0.0))
+        return bool(np.all(np.abs(self.closed_loop_poles) < 1.0))
+
+
+def _check_existence(q: np.ndarray, r: np.ndarray, s: np.ndarray) -> float:
+    min_eig = existence_min_eigenvalue(q, r, s)
+    if min_eig < -1e-9 * max(1.0, float(np.max(np.abs(q)))):
+        raise LqDesignError(f"Q - S R^-1 S^T must be positive semidefinite (eq. 12); smallest "
+                            f"eigenvalue {min_eig:.3g}")
+    return min_eig
+
+
+def _solve(solver, *args, **kwargs) -> np.ndarray:
+    try:
+        p = solver(*args, **kwargs)
+    except (np.linalg.LinAlgError, ValueError) as error:
+        raise LqDesignError(f"Riccati equation has no stabilising solution ({error}); check "
+                            f"that the weights make every mode observable") from None
+    if not np.all(np.isfinite(p)):
+        raise LqDesignError("Riccati solution is not finite; check the weights")
+    return 0.5 * (p + p.T)
+
+
+def lq_servo(servo: ServoPlant, weights: LqWeights) -> LqDesign:
+    """Continuous-time LQ servo, eq. (11)-(12)."""
+    q, r, s = output_weighted_cost(servo, weights)
+    min_eig = _check_existence(q, r, s)
+    a, b = servo.system.A, servo.system.B
+    p = _solve(scipy.linalg.solve_continuous_are, a, b, q, r, s=s)
+    k = np.linalg.solve(r, b.T @ p + s.T)
+    poles = np.linalg.eigvals(a - b @ k)
+    if not np.all(poles.real < 0.0):
+        raise LqDesignError(f"closed loop is not stable (max real part {poles.real.max():.3g})")
+    return LqDesign(K=k, P=p, closed_loop_poles=poles, Q=q, R=r, S=s,
+                    existence_min_eig=min_eig, servo=servo, weights=weights)
+
+
+def zoh_cost(a: np.ndarray, b: np.ndarray, q: np.ndarray, r: np.ndarray, s: np.ndarray,
+             dt: float) -> tuple[np.ndarray, ...]:
+    """Ad, Bd and the exact sampled cost Qd, Rd, Sd of ∫ over one ZOH period (Van Loan)."""
+    n, m = b.shape
+    f = np.zeros((n + m, n + m))
+    f[:n, :n], f[:n, n:] = a, b
+    z = np.block([[q, s], [s.T, r]])
+    big = np.block([[-f.T, z], [np.zeros_like(f), f]]) * dt
+    e = scipy.linalg.expm(big)
+    phi = e[n + m:, n + m:]
+    integral = phi.T @ e[: n + m, n + m:]
+    integral = 0.5 * (integral + integral.T)
+    return (phi[:n, :n], phi[:n, n:], integral[:n, :n], integral[n:, n:], integral[:n, n:])
+
+
+def discrete_lq_servo(servo: ServoPlant, weights: LqWeights, rate_hz: float) -> LqDesign:
+    """Sampled LQ servo for a controller at ``rate_hz`` (ZOH, cost integrated over a period)."""
+    rate = float(rate_hz)
+    if not np.isfinite(rate) or rate <= 0.0:
+        raise ValueError(f"rate_hz = {rate_hz!r}: must be a finite rate > 0 in Hz")
+    dt = 1.0 / rate
+    q, r, s = output_weighted_cost(servo, weights)
+    min_eig = _check_existence(q, r, s)
+    ad, bd, qd, rd, sd = zoh_cost(servo.system.A, servo.system.B, q, r, s, dt)
+    p = _solve(scipy.linalg.solve_discrete_are, ad, bd, qd, rd, s=sd)
+    k = np.linalg.solve(rd + bd.T @ p @ bd, bd.T @ p @ ad + sd.T)
+    poles = np.linalg.eigvals(ad - bd @ k)
+    if not np.all(np.abs(poles) < 1.0):
+        raise LqDesignError(
+            f"sampled closed loop is not stable (max |z| {np.abs(poles).max():.4g})")
+    return LqDesign(K=k, P=p, closed_loop_poles=poles, Q=q, R=r, S=s, existence_min_eig=min_eig,
+                    servo=servo, weights=weights, dt=dt, Ad=ad, Bd=bd, Qd=qd, Rd=rd, Sd=sd)
+
+
+def two_mass_servo_design(robot: RobotParameters | None = None,
+                          weights: LqWeights | None = None,
+                          rate_hz: float | None = None) -> LqDesign:
+    """The paper's controller: two-mass model (eq. 7), servo (eq. 10), LQ (eq. 11-12).
+
+    Continuous when ``rate_hz`` is None, else the sampled design at that rate.
+    """
+    servo = augment_servo(two_mass_model(robot or RobotParameters()), angle_index=1)
+    weights = weights or LqWeights()
+    if rate_hz is None:
+        return lq_servo(servo, weights)
+    return discrete_lq_servo(servo, weights, rate_hz)
+
+
+def one_mass_servo_design(length: float = 1.0, g: float = 9.81, W: float = 1000.0,
+                          q_tilde: tuple[float, float, float] = (1.0, 0.01, 5000.0),
+                          r_tilde: float = 1.0, rate_hz: float | None = None) -> LqDesign:
+    """The same LQ servo built on the one-mass model (eq. 4): x = [θ, θ̇, z], no v."""
+    servo = augment_servo(one_mass_model(length, g), angle_index=None)
+    weights = LqWeights(W=W, Q_tilde=list(q_tilde), R_tilde=[r_tilde])
+    if rate_hz is None:
+        return lq_servo(servo, weights)
+    return discrete_lq_servo(servo, weights, rate_hz)
+
+
+def riccati_residual(design: LqDesign) -> float:
+    """Largest |entry| of the Riccati residual, relative to ‖Q‖; ~1e-12 for a correct P."""
+    p, q, r, s = design.P, design.Q, design.R, design.S
+    if design.dt is None:
+        a, b = design.servo.system.A, design.servo.system.B
+        residual = a.T @ p + p @ a - (p @ b + s) @ np.linalg.solve(r, b.T @ p + s.T) + q
+        scale = np.max(np.abs(q))
+    else:
+        a, b, q, r, s = design.Ad, design.Bd, design.Qd, design.Rd, design.Sd
+        gain = b.T @ p @ a + s.T
+        residual = a.T @ p @ a - p - gain.T @ np.linalg.solve(r + b.T @ p @ b, gain) + q
+        scale = np.max(np.abs(q))
+    return float(np.max(np.abs(residual)) / max(scale, 1e-300))

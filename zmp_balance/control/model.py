@@ -1,0 +1,161 @@
+"""Inverted pendulum ZMP models of the paper: one-mass (eq. 4-5) and two-mass (eq. 7).
+
+Conventions (REP 103, sagittal plane): x forward, z up, angles positive pitching forward.
+θ1 is the lower link's angle from the vertical at the ankle; θ2 is the upper link's angle
+relative to the lower link (at the waist). Point masses sit at the link tips:
+
+    m1 at (l1 sin θ1, l1 cos θ1),
+    m2 at (l1 sin θ1 + l2 sin(θ1 + θ2), l1 cos θ1 + l2 cos(θ1 + θ2)).
+
+Inputs are the angular accelerations u = [θ̈1, θ̈2] (the paper assumes a feedback-linearised
+torque loop). The ZMP of point masses on a flat floor is
+
+    p = Σ m_i (x_i (z̈_i + g) − z_i ẍ_i) / Σ m_i (z̈_i + g).
+
+Linearised at the upright rest, z̈_i ≈ 0 and z_i ≈ its height, which gives p = C1 θ + D u with
+
+    C1 = [((m1 + m2) l1 + m2 l2) / (m1 + m2),  m2 l2 / (m1 + m2)],
+    D  = [−(m1 l1² + m2 (l1 + l2)²) / ((m1 + m2) g),  −m2 (l1 + l2) l2 / ((m1 + m2) g)],
+
+which are the paper's printed C1 and D (Sec. 4).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from zmp_balance.params import ParameterError, RobotParameters
+
+__all__ = [
+    "LinearSystem",
+    "linear_zmp",
+    "nonlinear_zmp",
+    "one_mass_model",
+    "one_mass_transfer_function",
+    "two_mass_model",
+    "two_mass_output_matrices",
+    "two_mass_transfer_function",
+]
+
+
+@dataclass(frozen=True)
+class LinearSystem:
+    """ẋ = A x + B u, y = C x + D u, with consistent shapes (checked)."""
+
+    A: np.ndarray
+    B: np.ndarray
+    C: np.ndarray
+    D: np.ndarray
+
+    def __post_init__(self) -> None:
+        mats = {k: np.atleast_2d(np.asarray(getattr(self, k), dtype=float)) for k in "ABCD"}
+        n, m, p = mats["A"].shape[0], mats["B"].shape[1], mats["C"].shape[0]
+        expected = {"A": (n, n), "B": (n, m), "C": (p, n), "D": (p, m)}
+        for key, matrix in mats.items():
+            if matrix.shape != expected[key]:
+                raise ValueError(f"{key} has shape {matrix.shape}, expected {expected[key]}")
+            if not np.all(np.isfinite(matrix)):
+                raise ValueError(f"{key} has non-finite entries")
+            matrix.setflags(write=False)
+            object.__setattr__(self, key, matrix)
+
+    @property
+    def n_states(self) -> int:
+        return self.A.shape[0]
+
+    @property
+    def n_inputs(self) -> int:
+        return self.B.shape[1]
+
+    @property
+    def n_outputs(self) -> int:
+        return self.C.shape[0]
+
+    def frequency_response(self, s: complex | np.ndarray) -> np.ndarray:
+        """G(s) = C (sI − A)⁻¹ B + D, shape (len(s), p, m)."""
+        points = np.atleast_1d(np.asarray(s, dtype=complex))
+        eye = np.eye(self.n_states)
+        return np.array([self.C @ np.linalg.solve(z * eye - self.A, self.B) + self.D
+                         for z in points])
+
+
+def _check_length(name: str, length: float) -> float:
+    value = float(length)
+    if not math.isfinite(value) or value <= 0.0:
+        raise ParameterError(name, length, "must be a finite length > 0 in m")
+    return value
+
+
+def one_mass_model(length: float = 1.0, g: float = 9.81) -> LinearSystem:
+    """One-mass inverted pendulum, eq. (4): x = [θ, θ̇], u = θ̈, p = l θ − (l²/g) θ̈."""
+    l = _check_length("length", length)
+    g = _check_length("g", g)
+    return LinearSystem(A=[[0.0, 1.0], [0.0, 0.0]], B=[[0.0], [1.0]],
+                        C=[[l, 0.0]], D=[[-l * l / g]])
+
+
+def one_mass_transfer_function(length: float = 1.0, g: float = 9.81
+                               ) -> tuple[np.ndarray, np.ndarray]:
+    """Eq. (5): P(s) = (g l − l² s²) / (g s²), as (numerator, denominator) in descending s."""
+    l = _check_length("length", length)
+    g = _check_length("g", g)
+    return np.array([-l * l, 0.0, g * l]), np.array([g, 0.0, 0.0])
+
+
+def two_mass_output_matrices(robot: RobotParameters) -> tuple[np.ndarray, np.ndarray]:
+    """C1 (1×2) and D (1×2) of eq. (7), from the linearised ZMP of the two point masses."""
+    m1, m2, l1, l2, g = robot.m1, robot.m2, robot.l1, robot.l2, robot.g
+    m = m1 + m2
+    c1 = np.array([[(m * l1 + m2 * l2) / m, m2 * l2 / m]])
+    d = np.array([[-(m1 * l1**2 + m2 * (l1 + l2) ** 2) / (m * g), -m2 * (l1 + l2) * l2 / (m * g)]])
+    return c1, d
+
+
+def two_mass_model(robot: RobotParameters | None = None) -> LinearSystem:
+    """Two-mass model, eq. (7): q = [θ1, θ2, θ̇1, θ̇2], u = [θ̈1, θ̈2], p = [C1 0] q + D u."""
+    robot = robot or RobotParameters()
+    c1, d = two_mass_output_matrices(robot)
+    zero, eye = np.zeros((2, 2)), np.eye(2)
+    return LinearSystem(A=np.block([[zero, eye], [zero, zero]]), B=np.vstack([zero, eye]),
+                        C=np.hstack([c1, np.zeros((1, 2))]), D=d)
+
+
+def two_mass_transfer_function(robot: RobotParameters | None = None
+                               ) -> tuple[tuple[float, float], tuple[float, float]]:
+    """Eq. (8): P(s) = [(d1 s² + c1)/s², (d2 s² + c2)/s²]; returns ((c1, c2), (d1, d2))."""
+    c1, d = two_mass_output_matrices(robot or RobotParameters())
+    return (float(c1[0, 0]), float(c1[0, 1])), (float(d[0, 0]), float(d[0, 1]))
+
+
+def nonlinear_zmp(robot: RobotParameters, theta1: float, theta2: float, dtheta1: float,
+                  dtheta2: float, ddtheta1: float, ddtheta2: float) -> float:
+    """Exact sagittal ZMP [m] of the two point masses, vertical accelerations included.
+
+    Plain floats and ``math`` so the plant simulator can call it at 1 kHz cheaply.
+    """
+    m1, m2, l1, l2, g = robot.m1, robot.m2, robot.l1, robot.l2, robot.g
+    s1, c1 = math.sin(theta1), math.cos(theta1)
+    phi = theta1 + theta2
+    dphi = dtheta1 + dtheta2
+    ddphi = ddtheta1 + ddtheta2
+    sp, cp = math.sin(phi), math.cos(phi)
+    x1, z1 = l1 * s1, l1 * c1
+    ddx1 = l1 * (c1 * ddtheta1 - s1 * dtheta1 * dtheta1)
+    ddz1 = -l1 * (s1 * ddtheta1 + c1 * dtheta1 * dtheta1)
+    x2, z2 = x1 + l2 * sp, z1 + l2 * cp
+    ddx2 = ddx1 + l2 * (cp * ddphi - sp * dphi * dphi)
+    ddz2 = ddz1 - l2 * (sp * ddphi + cp * dphi * dphi)
+    numerator = m1 * (x1 * (ddz1 + g) - z1 * ddx1) + m2 * (x2 * (ddz2 + g) - z2 * ddx2)
+    denominator = m1 * (ddz1 + g) + m2 * (ddz2 + g)
+    return numerator / denominator
+
+
+def linear_zmp(robot: RobotParameters, theta1: float, theta2: float, ddtheta1: float,
+               ddtheta2: float) -> float:
+    """Linearised ZMP p = C1 θ + D u of eq. (7)."""
+    c1, d = two_mass_output_matrices(robot)
+    return float(c1[0, 0] * theta1 + c1[0, 1] * theta2 + d[0, 0] * ddtheta1
+                 + d[0, 1] * ddtheta2)

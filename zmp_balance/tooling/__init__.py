@@ -1,0 +1,1 @@
+"""Process tooling: node processes with DDS hygiene, and recording (MCAP, step metrics)."""
