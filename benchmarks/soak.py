@@ -58,7 +58,6 @@ class _DiagnosticsReader:
         from rclpy.qos import QoSProfile, ReliabilityPolicy
 
         os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
-        os.environ["ROS_DOMAIN_ID"] = str(domain_id)
         self._rclpy = rclpy
         self.context = rclpy.Context()
         rclpy.init(context=self.context, domain_id=domain_id)

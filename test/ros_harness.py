@@ -2,7 +2,7 @@
 
 launch_testing style without launch_testing: each node is a separate process (``python -m
 zmp_balance.nodes.<node> --ros-args ...``, :class:`zmp_balance.tooling.processes.NodeProcess`) with
-``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST`` and a ROS_DOMAIN_ID derived from the test module;
+``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST`` and the run's ROS_DOMAIN_ID;
 an in-test :class:`Observer` node (its own rclpy Context and executor thread) waits for topics
 and messages (never a fixed sleep as readiness), collects messages, publishes, calls services
 and sets parameters. At teardown :class:`Launcher` stops every process with SIGINT, as ``ros2
@@ -11,13 +11,11 @@ launch`` does, and asserts a clean exit: status 0 and no "Traceback" on stderr.
 Fixtures (bind them in a test module: ``launcher = ros_harness.launcher`` etc., which keeps
 ruff's F811 quiet, or list the module in ``pytest_plugins``):
 
-* ``domain_id`` (module): this module's ROS_DOMAIN_ID (:func:`domain_id_for`).
+* ``domain_id`` (module): the run's ROS_DOMAIN_ID (:data:`RUN_DOMAIN`).
 * ``observer`` (function): an :class:`Observer` on that domain.
 * ``launcher`` (function): a :class:`Launcher` whose processes are stopped and checked at the
   end of the test.
 
-Pick a domain range per suite: this package's node tests use 20..29; pass ``low``/``high`` to
-:func:`domain_id_for` (or override the ``domain_id`` fixture) elsewhere.
 """
 
 from __future__ import annotations
@@ -25,7 +23,6 @@ from __future__ import annotations
 import os
 import threading
 import time
-import zlib
 from collections.abc import Callable, Iterable, Mapping, Sequence
 from pathlib import Path
 from typing import Any
@@ -42,25 +39,21 @@ DEFAULT_TIMEOUT = 20.0
 """Seconds to wait for a node to come up (Python start-up + design + DDS discovery)."""
 
 
-RUN_DOMAIN_BASE = int(os.environ.get("ROS_DOMAIN_ID") or 0)
-"""This run's ROS_DOMAIN_ID (scripts/test.sh picks one per run), read before any fixture sets
-the variable: every test domain is shifted by it, so two runs on one machine (CI beside a
-developer's run, two checkouts) do not share DDS domains."""
+def _run_domain() -> int:
+    value = os.environ.get("ROS_DOMAIN_ID", "")
+    if not value:  # nobody chose one: a domain of this run's own, as scripts/dds_env.sh does
+        return 30 + os.getpid() % 70
+    domain = int(value)
+    if not 0 <= domain <= 101:
+        raise ValueError(f"ROS_DOMAIN_ID = {value}: must be in 0..101 (Fast DDS on Linux)")
+    return domain
 
 
-def run_domain(slot: int) -> int:
-    """The ROS_DOMAIN_ID of a test module's ``slot`` (0..101), shifted by this run's base."""
-    if not 0 <= slot <= 101:
-        raise ValueError(f"domain slot {slot} must lie in 0..101")
-    return (RUN_DOMAIN_BASE + slot) % 102
-
-
-def domain_id_for(module_name: str, low: int = 20, high: int = 29) -> int:
-    """A stable ROS_DOMAIN_ID for a test module: slot in [low, high] (so modules do not
-    collide), shifted by this run's base (:func:`run_domain`)."""
-    if not 0 <= low <= high <= 101:
-        raise ValueError(f"domain range [{low}, {high}] must lie in 0..101")
-    return run_domain(low + zlib.crc32(module_name.encode()) % (high - low + 1))
+RUN_DOMAIN = _run_domain()
+"""The ROS_DOMAIN_ID of every DDS test of this run: the caller's (scripts/test.sh picks one per
+run), used as it is. Tests of one run take turns on it (each stops its processes at
+teardown); two runs on one machine keep apart by their own domains. Never written into
+``os.environ``: node processes get it in their environment, observers in ``rclpy.init``."""
 
 
 def node_environment(domain_id: int, extra: Mapping[str, str] | None = None) -> dict[str, str]:
@@ -245,9 +238,9 @@ class Observer:
         import rclpy
         from rclpy.executors import SingleThreadedExecutor
 
-        # DDS reads these when the participant is created (rclpy.init below).
+        # DDS reads the discovery range when the participant is created (rclpy.init below);
+        # the domain goes to rclpy.init itself.
         os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
-        os.environ["ROS_DOMAIN_ID"] = str(domain_id)
         self._rclpy = rclpy
         self.domain_id = domain_id
         self.context = rclpy.Context()
@@ -370,7 +363,7 @@ def parse_gain(text: str) -> list[list[float]]:
 
 @pytest.fixture(scope="module")
 def domain_id(request: pytest.FixtureRequest) -> int:
-    return domain_id_for(request.module.__name__)
+    return RUN_DOMAIN
 
 
 @pytest.fixture

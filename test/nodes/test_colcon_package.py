@@ -19,7 +19,7 @@ from zmp_balance.tooling.processes import NodeProcess, dds_environment
 
 REPO = Path(__file__).resolve().parents[2]
 EXECUTABLES = ("controller", "plant_simulator", "setpoint", "zmp_analysis", "demo")
-DOMAIN_ID = ros_harness.run_domain(41)
+DOMAIN_ID = ros_harness.RUN_DOMAIN
 
 pytestmark = [pytest.mark.dds, pytest.mark.slow]
 
@@ -116,9 +116,9 @@ def test_installed_nodes_close_the_loop_over_dds(install: Path, tmp_path: Path) 
                          executable=[str(_ros2_run_path(env, exe))])
              for exe, extra in (("plant_simulator", []), ("controller", []),
                                 ("setpoint", ["-p", "value:=0.05"]))]
-    os.environ.update({k: env[k] for k in ("ROS_AUTOMATIC_DISCOVERY_RANGE", "ROS_DOMAIN_ID")})
+    os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"  # read when DDS starts
     context = rclpy.Context()
-    rclpy.init(context=context)
+    rclpy.init(context=context, domain_id=DOMAIN_ID)
     node = rclpy.create_node("colcon_check_observer", context=context)
     seen: dict[str, int] = {"cmd": 0, "ref": 0}
     node.create_subscription(Float64MultiArray, "joint_acceleration_command",

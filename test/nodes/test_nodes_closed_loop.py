@@ -1,5 +1,5 @@
 """The nodes as real processes over DDS: closed-loop step, gains from files and at run time,
-namespaces, pushes, bad start parameters, clean SIGINT exits (ROS_DOMAIN_ID 20..29)."""
+namespaces, pushes, bad start parameters, clean SIGINT exits ."""
 
 from __future__ import annotations
 

@@ -1,7 +1,7 @@
 """Process faults over DDS: the plant crashes and restarts under a running controller (safe
 mode, then resume and tracking again); the controller crashes and restarts under a running
 plant (the plant's command timeout brings the joints to rest, then the new controller takes
-over). ROS_DOMAIN_ID 53."""
+over)."""
 
 from __future__ import annotations
 
@@ -18,6 +18,7 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 
 pytestmark = [pytest.mark.dds, pytest.mark.slow]
+domain_id = ros_harness.domain_id
 launcher = ros_harness.launcher
 observer = ros_harness.observer
 
@@ -25,11 +26,6 @@ STEP = 0.1
 COMMAND_TIMEOUT = 0.2
 TIMEOUT_DAMPING = 4.0
 LIMITS = (10.0, 30.0)
-
-
-@pytest.fixture(scope="module")
-def domain_id() -> int:
-    return ros_harness.run_domain(53)
 
 
 def point(x: float) -> PointStamped:

@@ -1,6 +1,6 @@
 """Limits: per-joint acceleration limits on every command, saturation reported in the
 diagnostics, integrator anti-windup while saturated (against the same loop with anti-windup
-off), and the plant's joint angle limits and command clipping. ROS_DOMAIN_ID 58."""
+off), and the plant's joint angle limits and command clipping."""
 
 from __future__ import annotations
 
@@ -21,16 +21,12 @@ from zmp_balance.nodes.controller import design_for
 from zmp_balance.params import ControllerConfig, PlantConfig
 from zmp_balance.plants.point_mass import PlantSimulator
 
+domain_id = ros_harness.domain_id
 launcher = ros_harness.launcher
 observer = ros_harness.observer
 
 TIGHT = [0.3, 0.9]  # rad/s^2: a 0.15 m ZMP step saturates both joints for seconds
 STEP = 0.15
-
-
-@pytest.fixture(scope="module")
-def domain_id() -> int:
-    return ros_harness.run_domain(58)
 
 
 def simulate(limits, anti_windup: bool, seconds: float = 12.0):

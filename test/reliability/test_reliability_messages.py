@@ -1,7 +1,7 @@
 """Bad messages into a running controller + plant over DDS: NaN/inf, missing joints, arrays of
 mismatched length, out-of-range values, references outside the support interval, reordered
 joints with extras. Every command received is checked; the diagnostics count each kind; the
-warnings are throttled. ROS_DOMAIN_ID 51."""
+warnings are throttled."""
 
 from __future__ import annotations
 
@@ -26,6 +26,7 @@ from std_msgs.msg import Float64MultiArray
 from zmp_balance.nodes.controller import WARN_PERIOD
 
 pytestmark = [pytest.mark.dds, pytest.mark.slow]
+domain_id = ros_harness.domain_id
 launcher = ros_harness.launcher
 observer = ros_harness.observer
 
@@ -33,11 +34,6 @@ NAMES = ["ankle_pitch", "waist_pitch"]
 STEP = 0.1
 SUPPORT = (-0.05, 0.2)
 MARGIN = 0.01
-
-
-@pytest.fixture(scope="module")
-def domain_id() -> int:
-    return ros_harness.run_domain(51)
 
 
 def point(x: float) -> PointStamped:

@@ -1,7 +1,7 @@
 """Bad parameters: at start the real process exits non-zero with one line naming the parameter,
 value and rule (no traceback); at run time SetParameters refuses them with the reason and the
 running gain stays. Plus why eq. (12)'s check (Q − S R⁻¹ Sᵀ ≥ 0) cannot fire after the earlier
-checks. ROS_DOMAIN_ID 50."""
+checks."""
 
 from __future__ import annotations
 
@@ -27,13 +27,9 @@ from zmp_balance.control.design import (
 from zmp_balance.control.model import two_mass_model
 from zmp_balance.params import ControllerConfig, LqWeights, RobotParameters
 
+domain_id = ros_harness.domain_id
 launcher = ros_harness.launcher
 observer = ros_harness.observer
-
-
-@pytest.fixture(scope="module")
-def domain_id() -> int:
-    return ros_harness.run_domain(50)
 
 
 INDEFINITE_Q = np.eye(6)

@@ -1,7 +1,7 @@
 """Stale data over DDS: a relay between plant and controller stops forwarding the joint states
 (or the measured ZMP) and then resumes. The controller enters safe mode within state_timeout
 (diagnostics ERROR, integrators frozen), damps the joints to rest, and on resume blends back
-into the LQ command without a jump. ROS_DOMAIN_ID 52."""
+into the LQ command without a jump."""
 
 from __future__ import annotations
 
@@ -26,6 +26,7 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 
 pytestmark = [pytest.mark.dds, pytest.mark.slow]
+domain_id = ros_harness.domain_id
 launcher = ros_harness.launcher
 observer = ros_harness.observer
 
@@ -36,11 +37,6 @@ RATE = 500.0
 DIAG_PERIOD = 0.1
 LATE = 5.0
 """Loosest tick spacing assumed, in control periods (the machine is shared: ticks run late)."""
-
-
-@pytest.fixture(scope="module")
-def domain_id() -> int:
-    return ros_harness.run_domain(52)
 
 
 def point(x: float) -> PointStamped:

@@ -1,6 +1,5 @@
 """A 60 s soak of plant, controller and setpoint at 1 kHz (benchmarks/soak.py runs the 10
-minute version): resident memory flat after warm-up, the missed-period rate not growing.
-ROS_DOMAIN_ID slot 57 (shifted by the run's base)."""
+minute version): resident memory flat after warm-up, the missed-period rate not growing."""
 
 from __future__ import annotations
 
@@ -17,7 +16,7 @@ LEAK_BOUND_KB_PER_MIN = 1024.0
 
 
 def test_sixty_seconds_at_one_kilohertz_leave_memory_and_timing_flat(tmp_path):
-    summary = run_soak(60.0, domain_id=ros_harness.run_domain(57), warmup=12.0, log_dir=tmp_path)
+    summary = run_soak(60.0, domain_id=ros_harness.RUN_DOMAIN, warmup=12.0, log_dir=tmp_path)
     assert all(status == 0 for status in summary["exit_status"].values()), summary
     for name, rss in summary["rss_kb"].items():
         assert rss["slope_kb_per_min"] < LEAK_BOUND_KB_PER_MIN, (name, rss)
