@@ -25,6 +25,7 @@ __all__ = [
     "SCHEMA_BY_NAME",
     "ControllerConfig",
     "LqWeights",
+    "MujocoOptions",
     "ParamSpec",
     "ParameterError",
     "PlantConfig",
@@ -326,6 +327,20 @@ SCHEMA: tuple[ParamSpec, ...] = (
     _spec("noise.joint_velocity_std", 0.0, "Joint velocity noise std [rad/s]", (PLANT,),
           min_value=0.0),
     _spec("noise.zmp_std", 0.0, "Measured ZMP noise std [m]", (PLANT,), min_value=0.0),
+    _spec("engine", "point_mass",
+          "Plant physics: 'point_mass' (the two point masses of eq. 7, foot bolted down) or "
+          "'mujoco' (rigid bodies, the foot free on the floor; docs/mujoco.md)", (PLANT,),
+          choices=("point_mass", "mujoco")),
+    _spec("mujoco.model_file", "",
+          "MJCF or URDF of the robot for engine 'mujoco'; empty: generated from robot.* and "
+          "support_interval", (PLANT,)),
+    _spec("mujoco.sole", "sole",
+          "Geom or site of model_file whose contacts with the floor are the sole's", (PLANT,)),
+    _spec("mujoco.torque_limits", [500.0, 300.0],
+          "Per-joint |torque| limit [ankle, waist] in N*m for engine 'mujoco'", (PLANT,),
+          min_value=0.0),
+    _spec("mujoco.friction", 1.0, "Sole-floor friction coefficient for engine 'mujoco'",
+          (PLANT,), min_value=0.0),
     # Setpoint publisher.
     _spec("profile", "constant", "'constant' (value), 'step', 'square' or 'sine'", (SETPOINT,),
           choices=("constant", "step", "square", "sine")),
@@ -466,6 +481,35 @@ class ControllerConfig:
 
 
 @dataclass(frozen=True)
+class MujocoOptions:
+    """What engine 'mujoco' needs beyond the robot: ``model_file`` (MJCF or URDF; "" generates
+    the model from ``robot.*``), the ``sole`` geom or site, per-joint ``torque_limits`` [N·m]
+    and the sole-floor ``friction`` coefficient."""
+
+    model_file: str = ""
+    sole: str = "sole"
+    torque_limits: tuple[float, float] = (500.0, 300.0)
+    friction: float = 1.0
+
+    @classmethod
+    def from_parameters(cls, values: Mapping[str, Any]) -> MujocoOptions:
+        model_file = values["mujoco.model_file"]
+        if not isinstance(model_file, str):
+            raise ParameterError("mujoco.model_file", model_file, "must be a path (a string)")
+        if model_file and not Path(model_file).is_file():
+            raise ParameterError("mujoco.model_file", model_file, "no such file")
+        if model_file and not model_file.lower().endswith((".xml", ".mjcf", ".urdf")):
+            raise ParameterError("mujoco.model_file", model_file,
+                                 "must be an MJCF (.xml) or URDF (.urdf) file")
+        sole = values["mujoco.sole"]
+        if not isinstance(sole, str) or not sole:
+            raise ParameterError("mujoco.sole", sole, "must be a non-empty geom or site name")
+        return cls(model_file=model_file, sole=sole,
+                   torque_limits=_limits("mujoco.torque_limits", values["mujoco.torque_limits"]),
+                   friction=_positive("mujoco.friction", values["mujoco.friction"]))
+
+
+@dataclass(frozen=True)
 class PlantConfig:
     """The plant simulator's parameters."""
 
@@ -486,6 +530,8 @@ class PlantConfig:
     zmp_std: float
     timeout_damping: float = 4.0
     push_impulse: tuple[float, float] = (0.2, 0.0)
+    engine: str = "point_mass"
+    mujoco: MujocoOptions = field(default_factory=MujocoOptions)
 
     @classmethod
     def from_parameters(cls, values: Mapping[str, Any]) -> PlantConfig:
@@ -526,6 +572,8 @@ class PlantConfig:
             timeout_damping=_non_negative("timeout_damping", v["timeout_damping"]),
             push_impulse=tuple(float(x) for x in _finite_vector(  # type: ignore[arg-type]
                 "push.impulse", v["push.impulse"], 2)),
+            engine=_choice(v, "engine"),
+            mujoco=MujocoOptions.from_parameters(v),
         )
 
 
@@ -646,5 +694,22 @@ def markdown_table() -> str:
     return "\n".join(lines)
 
 
+def update_readme(path: str | Path) -> bool:
+    """Rewrite the generated parameter table of the README at ``path``; True if it changed."""
+    path = Path(path)
+    text = path.read_text()
+    start = text.index("<!-- parameter table")
+    start = text.index("\n", start) + 1
+    end = text.index("<!-- end parameter table -->")
+    new = text[:start] + markdown_table() + "\n" + text[end:]
+    path.write_text(new)
+    return new != text
+
+
 if __name__ == "__main__":
-    print(markdown_table())
+    import sys
+
+    if sys.argv[1:2] == ["--update-readme"]:  # python -m zmp_balance.params --update-readme
+        update_readme(sys.argv[2] if len(sys.argv) > 2 else "README.md")
+    else:
+        print(markdown_table())

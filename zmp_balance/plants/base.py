@@ -21,7 +21,7 @@ from dataclasses import dataclass
 
 from zmp_balance.params import PlantConfig
 
-__all__ = ["MAX_CATCH_UP", "FootState", "PlantEngine", "PlantSample"]
+__all__ = ["MAX_CATCH_UP", "FootState", "PlantDivergedError", "PlantEngine", "PlantSample"]
 
 MAX_CATCH_UP = 0.1
 """Longest wall-time lag [s] made up in one :meth:`PlantEngine.advance_to` call."""
@@ -144,3 +144,9 @@ class PlantEngine:
     def sample(self) -> PlantSample:
         """What the sensors report now."""
         raise NotImplementedError
+
+
+class PlantDivergedError(RuntimeError):
+    """The physics blew up (non-finite state, or the engine's own instability warning): the
+    simulation cannot go on. The node reports it in one line and exits; nothing non-finite is
+    ever published."""
