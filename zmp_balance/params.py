@@ -78,6 +78,28 @@ def _non_negative(name: str, value: Any, what: str = "") -> float:
     return number
 
 
+RATE_LIMITS_HZ: dict[str, tuple[float, str]] = {
+    "control_rate_hz": (2000.0, "a rclpy control loop over DDS keeps its period up to about "
+                                "2 kHz (docs/performance.md); ros2_control loops run at 1 kHz"),
+    "physics_rate_hz": (10000.0, "every physics step runs in the plant's Python timer; above "
+                                 "10 kHz it falls behind real time"),
+    "publish_rate_hz": (2000.0, "a subscriber over DDS keeps up with about 2 kHz of joint "
+                                "states (docs/performance.md)"),
+    "diagnostics_rate_hz": (50.0, "diagnostics are read by people and monitors (the "
+                                  "diagnostic aggregator expects about 1 Hz)"),
+    "rate_hz": (1000.0, "a ZMP reference changes far slower than the control loop"),
+}
+"""Upper bound [Hz] of every rate parameter and the reason a real loop cannot honour more."""
+
+
+def _rate(name: str, value: Any) -> float:
+    number = _positive(name, value, " (a rate in Hz)")
+    high, why = RATE_LIMITS_HZ[name]
+    if number > high:
+        raise ParameterError(name, value, f"must be <= {high:g} Hz: {why}")
+    return number
+
+
 def _finite_vector(name: str, value: Any, length: int | None = None) -> np.ndarray:
     try:
         array = np.asarray(value, dtype=float)
@@ -272,7 +294,8 @@ SCHEMA: tuple[ParamSpec, ...] = (
           "36 row-major", _CTRL),
     _spec("weights.R_tilde", [float(x) for x in np.diag(_DEFAULT_W.R_tilde)],
           "Input weight R~ over [ddtheta1, ddtheta2]: 2 diagonal entries or 4 row-major", _CTRL),
-    _spec("control_rate_hz", 500.0, "Control loop rate [Hz]", _CTRL, min_value=0.0),
+    _spec("control_rate_hz", 500.0, "Control loop rate [Hz]", _CTRL, min_value=0.0,
+          max_value=2000.0),
     _spec("design", "discrete", "LQ design: 'discrete' (ZOH at control_rate_hz) or 'continuous'",
           _CTRL, choices=("discrete", "continuous")),
     # Controller runtime.
@@ -289,7 +312,7 @@ SCHEMA: tuple[ParamSpec, ...] = (
     _spec("loop_mode", "timer", "'timer' (at control_rate_hz) or 'on_state' (each joint state)",
           (CONTROLLER,), choices=("timer", "on_state")),
     _spec("diagnostics_rate_hz", 2.0, "Diagnostics publishing rate [Hz]", (CONTROLLER,),
-          min_value=0.0),
+          min_value=0.0, max_value=50.0),
     _spec("resume_blend_time", 0.2,
           "When fresh data returns after safe mode, the command blends linearly from the last "
           "safe command to the LQ command over this time [s] (0: switch at once)",
@@ -304,9 +327,10 @@ SCHEMA: tuple[ParamSpec, ...] = (
           "CAP_SYS_NICE or an rtprio limit, else a warning)", _NODES, min_value=0,
           max_value=99, read_only=True),
     # Plant simulator.
-    _spec("physics_rate_hz", 1000.0, "Plant integration rate [Hz]", (PLANT,), min_value=0.0),
+    _spec("physics_rate_hz", 1000.0, "Plant integration rate [Hz]", (PLANT,), min_value=0.0,
+          max_value=10000.0),
     _spec("publish_rate_hz", 1000.0, "joint_states and zmp/measured rate [Hz]", (PLANT,),
-          min_value=0.0),
+          min_value=0.0, max_value=2000.0),
     _spec("zmp_model", "nonlinear", "'nonlinear' ZMP of the two point masses or 'linear' (eq. 7)",
           (PLANT,), choices=("nonlinear", "linear")),
     _spec("initial_state", [0.0, 0.0, 0.0, 0.0],
@@ -350,7 +374,8 @@ SCHEMA: tuple[ParamSpec, ...] = (
     _spec("period", 4.0, "Square or sine period [s]", (SETPOINT,), min_value=0.0),
     _spec("step_time", 1.0, "Time of the step after start [s] for profile 'step'", (SETPOINT,),
           min_value=0.0),
-    _spec("rate_hz", 20.0, "Setpoint publishing rate [Hz]", (SETPOINT,), min_value=0.0),
+    _spec("rate_hz", 20.0, "Setpoint publishing rate [Hz]", (SETPOINT,), min_value=0.0,
+          max_value=1000.0),
 )
 
 SCHEMA_BY_NAME: dict[str, ParamSpec] = {spec.name: spec for spec in SCHEMA}
@@ -466,7 +491,7 @@ class ControllerConfig:
         return cls(
             robot=robot_from(v),
             weights=weights_from(v),
-            control_rate_hz=_positive("control_rate_hz", get("control_rate_hz")),
+            control_rate_hz=_rate("control_rate_hz", get("control_rate_hz")),
             design=_choice(v, "design"),
             joint_names=_joint_names(v),
             acceleration_limits=_limits("acceleration_limits", get("acceleration_limits")),
@@ -475,7 +500,7 @@ class ControllerConfig:
             reference_margin=margin,
             safe_mode_damping=_non_negative("safe_mode_damping", get("safe_mode_damping")),
             loop_mode=_choice(v, "loop_mode"),
-            diagnostics_rate_hz=_positive("diagnostics_rate_hz", get("diagnostics_rate_hz")),
+            diagnostics_rate_hz=_rate("diagnostics_rate_hz", get("diagnostics_rate_hz")),
             resume_blend_time=_non_negative("resume_blend_time", get("resume_blend_time")),
         )
 
@@ -554,8 +579,8 @@ class PlantConfig:
         return cls(
             robot=robot_from(v),
             joint_names=_joint_names(v),
-            physics_rate_hz=_positive("physics_rate_hz", v["physics_rate_hz"]),
-            publish_rate_hz=_positive("publish_rate_hz", v["publish_rate_hz"]),
+            physics_rate_hz=_rate("physics_rate_hz", v["physics_rate_hz"]),
+            publish_rate_hz=_rate("publish_rate_hz", v["publish_rate_hz"]),
             zmp_model=_choice(v, "zmp_model"),
             initial_state=tuple(float(x) for x in initial),  # type: ignore[arg-type]
             acceleration_limits=_limits("acceleration_limits", v["acceleration_limits"]),
@@ -604,7 +629,7 @@ class SetpointConfig:
             offset=_finite("offset", v["offset"]),
             period=_positive("period", v["period"]),
             step_time=_non_negative("step_time", v["step_time"]),
-            rate_hz=_positive("rate_hz", v["rate_hz"]),
+            rate_hz=_rate("rate_hz", v["rate_hz"]),
             frame_id=frame,
             support_interval=_interval("support_interval", v["support_interval"]),
         )
@@ -690,6 +715,8 @@ def markdown_table() -> str:
         description = spec.description.replace("|", "\\|")
         if spec.choices:
             description += f" (one of: {', '.join(spec.choices)})"
+        if spec.max_value is not None:
+            description += f" (at most {spec.max_value:g})"
         lines.append(f"| `{spec.name}` | `{shown}` | {nodes} | {description} |")
     return "\n".join(lines)
 

@@ -62,6 +62,8 @@ START_CASES = [
     ("controller", "weights", [0.0, 0.0], "R = D^T W D + R_tilde must be positive definite"),
     ("controller", "control_rate_hz", 0.0, "must be > 0"),
     ("controller", "control_rate_hz", -500.0, "must be > 0"),
+    ("controller", "control_rate_hz", 1e9, "must be <= 2000 Hz: a rclpy control loop"),
+    ("controller", "diagnostics_rate_hz", 1e6, "must be <= 50 Hz"),
     ("controller", "diagnostics_rate_hz", 0.0, "must be > 0"),
     ("controller", "state_timeout", 0.0, "must be > 0"),
     ("controller", "resume_blend_time", -0.1, "must be >= 0"),
@@ -75,15 +77,19 @@ START_CASES = [
     ("plant_simulator", "robot.g", math.nan, "must be a finite number"),
     ("plant_simulator", "physics_rate_hz", 0.0, "must be > 0"),
     ("plant_simulator", "publish_rate_hz", -1.0, "must be > 0"),
+    ("plant_simulator", "physics_rate_hz", 1e9, "must be <= 10000 Hz"),
+    ("plant_simulator", "publish_rate_hz", 5000.0, "must be <= 2000 Hz"),
     ("plant_simulator", "command_timeout", 0.0, "must be > 0"),
     ("plant_simulator", "acceleration_limits", [10.0, 30.0, 5.0], "must have 2 elements"),
     ("plant_simulator", "initial_state", [0.9, 0.0, 0.0, 0.0], "within joint_position_limits"),
     ("plant_simulator", "noise.zmp_std", -0.01, "must be >= 0"),
     ("plant_simulator", "physics_rate", 1000.0,
      "unknown parameter (did you mean 'physics_rate_hz'?)"),
+    ("setpoint", "rate_hz", 1e5, "must be <= 1000 Hz"),
 ]
 # These go in with -p instead of a file (both paths must give the same one line).
 BY_COMMAND_LINE = {("controller", "robot.m1", "nan"), ("controller", "state_timeout", "0.0"),
+                   ("controller", "control_rate_hz", "1e9"),
                    ("plant_simulator", "physics_rate_hz", "0.0")}
 
 
