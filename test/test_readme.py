@@ -31,3 +31,15 @@ def test_the_two_fresh_machine_commands_exist() -> None:
         assert (ROOT / script).is_file()
     ci = (ROOT / ".ci" / "run").read_text()
     assert "scripts/test.sh" in ci, "CI must run the README's test command"
+
+
+def test_no_text_stands_in_the_readme_and_in_docs() -> None:
+    """The README is the front door and links to docs/; a paragraph kept in both drifts."""
+    def paragraphs(text: str) -> set[str]:
+        blocks = (" ".join(b.split()) for b in re.split(r"\n\s*\n", text))
+        return {b for b in blocks if len(b) > 200 and not b.startswith("|")}
+
+    ours = paragraphs(README)
+    for doc in sorted((ROOT / "docs").glob("*.md")):
+        shared = ours & paragraphs(doc.read_text())
+        assert not shared, f"{doc.name} repeats README text: {next(iter(shared))[:80]}..."
