@@ -71,6 +71,33 @@ def test_anti_windup_stops_integrating_at_the_limit():
         assert abs(o.u1) <= limits[0] and abs(o.u2) <= limits[1]
 
 
+def test_anti_windup_lets_integration_unwind_a_saturated_command():
+    # θ1 = 0.3 rad puts both inputs far past the limits (10, 30): −K x = (−13.96, 35.64) at
+    # z = 0. A ZMP error p_ref − p = +0.5 m moves z so that −K_z z pulls both back toward their
+    # limits (−K_z1 z > 0 against u1 < 0, −K_z2 z < 0 against u2 > 0): integrating unwinds,
+    # so it must go on although the command stays clipped. By hand, with v̇ = θ2 = 0:
+    # z_k = k dt (p_ref − p), v_k = 0.
+    limits, dt, error = (10.0, 30.0), 0.01, 0.5
+    unclipped = _numpy_law(K, (0.3, 0.0), (0.0, 0.0), 0.0, 0.0)
+    assert unclipped[0] < -limits[0] and unclipped[1] > limits[1]
+    controller = ServoController(K, limits)
+    for k in range(1, 6):
+        out = controller.step(0.3, 0.0, 0.0, 0.0, 0.0, error, dt)
+        assert out.integrating and out.saturated
+        assert (out.u1, out.u2) == (-10.0, 30.0)
+        assert controller.z == pytest.approx(k * dt * error, rel=1e-12)
+        assert controller.v == 0.0
+    # Still saturated after 5 steps (u2 reaches 30 only at z ≈ 0.046), and unwinding shows:
+    law = _numpy_law(K, (0.3, 0.0), (0.0, 0.0), controller.z, 0.0)
+    assert np.all(np.abs(law) < np.abs(unclipped)) and np.all(np.abs(law) > limits)
+    # The opposite error winds both further past their limits: held at z = 0.
+    winding = ServoController(K, limits)
+    for _ in range(5):
+        out = winding.step(0.3, 0.0, 0.0, 0.0, 0.0, -error, dt)
+        assert not out.integrating and out.saturated
+    assert (winding.z, winding.v) == (0.0, 0.0)
+
+
 def test_saturated_command_is_clipped_and_flagged():
     limits = (0.5, 1.0)
     controller = ServoController(K, limits)

@@ -138,6 +138,34 @@ def test_the_zmp_moves_against_an_ankle_acceleration():
     assert plant.zmp() == pytest.approx(expected_slope, rel=1e-3)
 
 
+# p = C1 θ + D θ̈ of eq. (7) by hand: with x1 = l1 θ1, x2 = (l1 + l2) θ1 + l2 θ2, z1 = l1,
+# z2 = l1 + l2 and M = m1 + m2, p = Σ m_i (x_i g − z_i ẍ_i) / (M g) gives
+# C1 = [(m1 l1 + m2 (l1 + l2)) / M, m2 l2 / M],
+# D = −[m1 l1² + m2 (l1 + l2)², m2 (l1 + l2) l2] / (M g).
+LINEAR_CASES = [
+    # robot.* overrides, C1, D (the paper's robot: 30 kg, 40 kg, 1 m, 0.5 m)
+    ({}, (90.0 / 70.0, 20.0 / 70.0), (-120.0 / (70.0 * 9.81), -30.0 / (70.0 * 9.81))),
+    # 20 kg, 50 kg, 0.8 m, 0.6 m: l1 ≠ 1 and m1 ≠ m2 ratio so that swapped terms show
+    ({"robot.m1": 20.0, "robot.m2": 50.0, "robot.l1": 0.8, "robot.l2": 0.6},
+     (86.0 / 70.0, 30.0 / 70.0), (-110.8 / (70.0 * 9.81), -42.0 / (70.0 * 9.81))),
+]
+
+
+@pytest.mark.parametrize(("robot", "c1", "d"), LINEAR_CASES)
+def test_the_linear_zmp_model_includes_the_acceleration_term(robot, c1, d):
+    plant = make(zmp_model="linear", initial_state=[0.02, -0.03, 0.1, -0.2], command_timeout=10.0,
+                 **robot)
+    u = (3.0, 7.0)
+    plant.command(*u, 0.0)
+    plant.step()
+    assert (plant.a1, plant.a2) == u
+    expected = c1[0] * plant.theta1 + c1[1] * plant.theta2 + d[0] * u[0] + d[1] * u[1]
+    assert plant.zmp() == pytest.approx(expected, rel=1e-12, abs=1e-15)
+    assert plant.sample().zmp == plant.zmp()  # noise off: the sensor reads the same value
+    # D u is no rounding error here: about −0.8 m against C1 θ ≈ 0.02 m.
+    assert abs(d[0] * u[0] + d[1] * u[1]) > 5 * abs(c1[0] * plant.theta1 + c1[1] * plant.theta2)
+
+
 def test_the_edge_flag_is_raised_at_the_ends_of_the_support_interval():
     plant = make(support_interval=[-0.05, 0.2])
     assert plant.sample().at_support_edge is False
