@@ -109,6 +109,46 @@ def test_non_finite_zmp_and_reference_are_ignored():
     assert sup.reference is None and math.isnan(sup.zmp)
 
 
+@pytest.mark.parametrize("bad", [math.nan, math.inf, -math.inf])
+def test_a_non_finite_reference_leaves_the_last_one_and_the_command_alone(bad):
+    sup = make()
+    feed(sup, 0.0, (0.01, 0.02, 0.0, 0.0), zmp=0.0)
+    assert sup.on_reference(0.05) is None
+    sup.tick(0.0)
+    assert sup.on_reference(bad) is Rejection.NON_FINITE
+    assert sup.reference == 0.05 and sup.reference_requested == 0.05
+    assert sup.counters.reference_rejected == 1 and sup.counters.references == 1
+    # The loop integrates the old error: z = dt (0.05 − 0), v = dt θ2 (by hand).
+    feed(sup, DT, (0.01, 0.02, 0.0, 0.0), zmp=0.0)
+    u = sup.tick(DT)
+    x = np.array([0.01, 0.02, 0.0, 0.0, DT * 0.05, DT * 0.02])
+    assert u == pytest.approx(tuple(-K @ x), rel=1e-12)
+    assert math.isfinite(sup.controller.z) and sup.controller.z == pytest.approx(DT * 0.05)
+
+
+@pytest.mark.parametrize("bad", [math.nan, math.inf, -math.inf])
+def test_a_non_finite_zmp_keeps_the_last_one_and_does_not_refresh_the_watchdog(bad):
+    sup = make()
+    feed(sup, 0.0, zmp=0.02)
+    assert sup.on_zmp(bad, 0.05) is Rejection.NON_FINITE
+    assert sup.zmp == 0.02 and sup.zmp_time == 0.0 and sup.counters.zmp_rejected == 1
+    sup.on_joint_state(list(NAMES), [0.0, 0.0], [0.0, 0.0], 0.14)
+    sup.tick(0.14)  # only bad ZMPs since t = 0: stale after state_timeout = 0.1 s
+    assert sup.mode is Mode.SAFE
+
+
+@pytest.mark.parametrize("bad", [math.nan, math.inf, -math.inf])
+@pytest.mark.parametrize("field", range(4))
+def test_a_non_finite_value_of_either_joint_is_rejected(field, bad):
+    sup = make()
+    feed(sup, 0.0, (0.1, 0.2, 0.3, 0.4))
+    values = [0.0, 0.0, 0.0, 0.0]
+    values[field] = bad  # position 1, position 2, velocity 1, velocity 2
+    assert sup.on_joint_state(list(NAMES), values[:2], values[2:], 0.01) is Rejection.NON_FINITE
+    assert (sup.theta1, sup.theta2, sup.dtheta1, sup.dtheta2) == (0.1, 0.2, 0.3, 0.4)
+    assert sup.state_time == 0.0
+
+
 # -- references ----------------------------------------------------------------------------
 
 
