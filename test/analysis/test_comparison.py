@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import math
 
+import control
+import hand_built_loop
 import numpy as np
 import pytest
 import scipy.signal
@@ -81,7 +83,9 @@ def test_one_mass_undershoot_never_goes_away(table):
 def test_two_mass_undershoot_can_be_tuned_away(table):
     rows = {r.tuning: r for r in table if r.model == "two-mass"}
     paper = rows["paper"]
-    assert 0.01 < paper.undershoot < 0.02  # Fig. 7(d): brief, about 0.014 m
+    # Fig. 7(d): brief, 13.735 mm by the hand-built loop (the 1 ms grid sees it 1e-7 m short).
+    hand = hand_built_loop.step_figures(step=0.1, duration=6.0, dt=1e-4)
+    assert hand.undershoot - 1e-7 < paper.undershoot <= hand.undershoot
     # The paper's transient is a zero of the controller, not of the plant: not at √(g/l1).
     assert len(paper.rhp_zeros) == 1 and abs(paper.rhp_zeros[0] - Q) > 0.05
     series = [rows[k] for k in ("qz=5e4", "qz=5e4, rho=1e4", "qz=5e4, rho=1e5",
@@ -137,8 +141,12 @@ def test_direct_term_penalty_turns_the_first_input_toward_the_null_space_of_d():
 
 
 def test_closed_loop_zeros_of_the_paper_design():
+    # Against python-control's zeros of T built without zmp_balance: +3.2479 rad/s.
+    hand = np.asarray(control.zeros(hand_built_loop.closed_loop()))
+    rhp = hand[(hand.real > 0.0) & (np.abs(hand.imag) < 1e-9)].real
+    assert rhp.size == 1 and 3.0 < rhp[0] < 3.5
     zeros = closed_loop_rhp_zeros(two_mass_servo_design(ROBOT))
-    assert zeros == pytest.approx([3.248], abs=1e-3)
+    assert zeros == pytest.approx([rhp[0]], rel=1e-8)
 
 
 def test_discretization_report_is_first_order_in_the_period():
@@ -149,7 +157,10 @@ def test_discretization_report_is_first_order_in_the_period():
     assert np.all(np.diff(changes) < 0.0)
     assert (changes / periods).max() / (changes / periods).min() < 1.05
     assert abs(rows[-1].d_rise) <= 0.005 and abs(rows[-1].d_undershoot) < 1e-4
-    assert base["rise_time"] == pytest.approx(1.844, abs=0.01)
+    # The continuous loop's rise on the 1 ms grid: at most one sample after the true 90 %
+    # crossing of the hand-built loop (1.8439 s).
+    hand = hand_built_loop.step_figures(step=0.1, duration=6.0, dt=1e-4)
+    assert hand.rise_time <= base["rise_time"] < hand.rise_time + 1e-3
     for r in rows:
         assert r.nonlinear["zmp_final"] == pytest.approx(0.1, abs=5e-4)
 

@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import math
 
+import control
+import hand_built_loop
 import numpy as np
 import pytest
 import scipy.integrate
@@ -19,11 +21,18 @@ from zmp_balance.control.model import linear_zmp
 from zmp_balance.params import RobotParameters
 
 ROBOT = RobotParameters()
+DT = 1e-3  # simulate_linear's default output grid [s]
 
 
 @pytest.fixture(scope="module")
 def design():
     return two_mass_servo_design()
+
+
+@pytest.fixture(scope="module")
+def hand():
+    """Rise, settling and undershoot of the paper's loop built without zmp_balance."""
+    return hand_built_loop.step_figures(step=0.1, duration=10.0, dt=DT / 10)
 
 
 @pytest.fixture(scope="module")
@@ -59,12 +68,24 @@ def test_steady_state_tracks_the_reference_and_straightens_the_upper_body(design
     assert np.max(np.abs(result.dtheta[-1])) < 1e-5
 
 
-def test_fig7_quick_tracking(fig7):
+def test_fig7_response_is_the_hand_built_loop_s(fig7):
+    # The whole p(t) against python-control's step response of a loop built without
+    # zmp_balance (matrices of eq. 7 by hand, lqr with the cross weight): any wrong model, cost
+    # or gain shows here, not only in the figures below.
+    t = fig7.t[::10]
+    hand = 0.1 * np.asarray(control.step_response(hand_built_loop.closed_loop(), T=t).outputs)
+    assert np.max(np.abs(fig7.p[::10] - hand.reshape(-1))) < 1e-9
+
+
+def test_fig7_quick_tracking(fig7, hand):
     m = fig7.metrics
     assert m is not None
-    assert 0.5 < m.rise_time < 3.0
-    assert m.settling_time < 4.0
-    assert m.zmp_final == pytest.approx(0.1, abs=1e-4)
+    # The metrics are read on the 1 ms grid: the first sample at or past 90 % comes at most one
+    # sample after the true crossing, the last sample outside ±2 % at most one before the
+    # true last exit (1.8439 s and 2.6195 s for the paper's loop).
+    assert hand.rise_time <= m.rise_time < hand.rise_time + DT
+    assert hand.settling_time - DT < m.settling_time <= hand.settling_time
+    assert m.zmp_final == pytest.approx(hand.final, abs=1e-9)
 
 
 def test_fig7_large_upper_body_motion(fig7):
@@ -75,8 +96,11 @@ def test_fig7_large_upper_body_motion(fig7):
     assert m.u_peak[1] > 2.5 * m.u_peak[0]
 
 
-def test_fig7_brief_opposite_direction_transient(fig7):
+def test_fig7_brief_opposite_direction_transient(fig7, hand):
     m = fig7.metrics
+    # 13.735 mm. The grid's largest dip is within DT/2 of the true one, where p' = 0 and
+    # p'' ≈ 0.66 m/s²: at most ½ p'' (DT/2)² ≈ 1e-7 m shallower, never deeper.
+    assert hand.undershoot - 1e-7 < m.undershoot <= hand.undershoot
     assert 0.0 < m.undershoot < 0.2 * 0.1  # present but small
     negative = fig7.t[fig7.p < 0.0]
     assert negative.size and negative.max() < 1.0  # over within the first second

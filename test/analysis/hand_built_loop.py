@@ -1,0 +1,97 @@
+"""The paper's closed loop built by hand, for tests that must not trust zmp_balance's own code.
+
+Nothing here imports zmp_balance: the plant matrices come from the point-mass formulas of
+eq. (7) written out again, the servo augmentation of eq. (10) is stacked by hand, the gain comes
+from python-control's ``lqr`` with the cross weight N of eq. (11), and the step response from
+python-control's ``step_response``. The figures (90 % rise, 2 % settling, undershoot) are read
+off a grid ten times finer than the one the code under test uses, with linear interpolation
+between samples, so they are the continuous-time values to within ~1e-6 s / 1e-9 m.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import control
+import numpy as np
+
+# The paper's robot (Sec. 4.3) and weights (Sec. 4.3, eq. 11).
+M1, M2, L1, L2, G = 30.0, 40.0, 1.0, 0.5, 9.81
+W = 1000.0
+Q_TILDE = np.diag([1.0, 1.0, 0.01, 0.01, 5000.0, 1.0])
+R_TILDE = np.diag([1.0, 0.01])
+
+
+def zmp_matrices(m1: float = M1, m2: float = M2, l1: float = L1, l2: float = L2,
+                 g: float = G) -> tuple[np.ndarray, np.ndarray]:
+    """C1, D of p = C1 θ + D θ̈ at the upright rest, from p = Σ m (x g − z ẍ) / (M g).
+
+    x1 = l1 θ1, x2 = l1 θ1 + l2 (θ1 + θ2); z1 = l1, z2 = l1 + l2; ẍ_i = ∂x_i/∂θ · θ̈.
+    """
+    m = m1 + m2
+    dx1 = np.array([l1, 0.0])  # ∂x1/∂[θ1, θ2]
+    dx2 = np.array([l1 + l2, l2])  # ∂x2/∂[θ1, θ2]
+    c1 = (m1 * dx1 + m2 * dx2) / m
+    d = -(m1 * l1 * dx1 + m2 * (l1 + l2) * dx2) / (m * g)
+    return c1, d
+
+
+def servo_plant(l2: float = L2) -> tuple[np.ndarray, ...]:
+    """A, B, C, D of x = [θ1, θ2, θ̇1, θ̇2, z, v], u = θ̈, ż = p_ref − p, v̇ = θ2; p = C x + D u."""
+    c1, d = zmp_matrices(l2=l2)
+    a = np.zeros((6, 6))
+    a[0, 2] = a[1, 3] = 1.0  # θ̇ = θ̇
+    a[4, 0:2] = -c1  # ż = −C1 θ − D u (+ p_ref)
+    a[5, 1] = 1.0  # v̇ = θ2
+    b = np.zeros((6, 2))
+    b[2, 0] = b[3, 1] = 1.0  # θ̈ = u
+    b[4] = -d
+    c = np.zeros((1, 6))
+    c[0, 0:2] = c1
+    return a, b, c, d.reshape(1, 2)
+
+
+def lq_gain(w: float = W, q_tilde: np.ndarray = Q_TILDE, r_tilde: np.ndarray = R_TILDE
+            ) -> np.ndarray:
+    """K of J = ∫ W p² + xᵀQ̃x + uᵀR̃u dt = ∫ xᵀ(WCᵀC + Q̃)x + 2xᵀ(WCᵀD)u + uᵀ(WDᵀD + R̃)u dt."""
+    a, b, c, d = servo_plant()
+    k, _, _ = control.lqr(a, b, w * (c.T @ c) + q_tilde, w * (d.T @ d) + r_tilde, w * (c.T @ d))
+    return np.asarray(k)
+
+
+def closed_loop(k: np.ndarray | None = None) -> control.StateSpace:
+    """p_ref → p with u = −K x: ẋ = (A − BK) x + e_z p_ref, p = (C − DK) x."""
+    a, b, c, d = servo_plant()
+    k = lq_gain() if k is None else k
+    e_z = np.zeros((6, 1))
+    e_z[4, 0] = 1.0
+    return control.ss(a - b @ k, e_z, c - d @ k, np.zeros((1, 1)))
+
+
+@dataclass(frozen=True)
+class StepFigures:
+    rise_time: float
+    settling_time: float
+    undershoot: float
+    final: float
+
+
+def _crossing(t: np.ndarray, y: np.ndarray, i: int, level: float) -> float:
+    """Time where y crosses ``level`` between samples i − 1 and i (linear interpolation)."""
+    return float(t[i - 1] + (level - y[i - 1]) * (t[i] - t[i - 1]) / (y[i] - y[i - 1]))
+
+
+def step_figures(step: float = 0.1, duration: float = 10.0, dt: float = 1e-4,
+                 k: np.ndarray | None = None) -> StepFigures:
+    """90 % rise, 2 % settling and undershoot of the p response to a step at t = 0."""
+    t = np.linspace(0.0, duration, round(duration / dt) + 1)
+    response = control.step_response(closed_loop(k), T=t)
+    p = step * np.asarray(response.outputs).reshape(-1)
+    rise_index = int(np.argmax(p >= 0.9 * step))
+    outside = np.nonzero(np.abs(p - step) > 0.02 * step)[0]
+    last = int(outside[-1])
+    level = step + math.copysign(0.02 * step, p[last] - step)
+    return StepFigures(rise_time=_crossing(t, p, rise_index, 0.9 * step),
+                       settling_time=_crossing(t, p, last + 1, level),
+                       undershoot=float(max(0.0, -p.min())), final=float(p[-1]))
