@@ -12,13 +12,12 @@ import scipy.linalg
 from zmp_balance.control.design import (
     LqDesignError,
     augment_servo,
-    lq_servo,
     one_mass_servo_design,
     output_weighted_cost,
     riccati_residual,
     two_mass_servo_design,
 )
-from zmp_balance.control.model import one_mass_model, two_mass_model, two_mass_output_matrices
+from zmp_balance.control.model import two_mass_model, two_mass_output_matrices
 from zmp_balance.params import LqWeights, RobotParameters
 
 ROBOT = RobotParameters()
@@ -93,15 +92,39 @@ def test_paper_design_shape_and_stability(paper_design):
     assert np.linalg.eigvalsh(paper_design.P).min() > 0.0
 
 
-def test_one_mass_servo_design():
-    design = one_mass_servo_design(length=1.0)
+def _hand_built_one_mass_gain(length, g, w, q_tilde, r_tilde):
+    """K of the one-mass servo built by hand: eq. (4) p = l θ − (l²/g) θ̈ on x = [θ, θ̇, z],
+    ż = p_ref − p, the output-weighted cost of eq. (11) expanded by hand, the Riccati equation
+    with the cross weight N solved by scipy, K = R⁻¹ (Bᵀ P + Nᵀ) (nothing from zmp_balance).
+    python-control's lqr gives the same K to ~5e-8 only: its solution leaves a relative Riccati
+    residual of 1e-7 at the stiffest case below, scipy's 2e-14."""
+    c = np.array([[length, 0.0, 0.0]])
+    d = np.array([[-length * length / g]])
+    a = np.array([[0.0, 1.0, 0.0], [0.0, 0.0, 0.0], [-length, 0.0, 0.0]])
+    b = np.array([[0.0], [1.0], [length * length / g]])  # ż = −l θ + (l²/g) θ̈
+    q = w * (c.T @ c) + np.diag(q_tilde)
+    r = w * (d.T @ d) + np.array([[r_tilde]])
+    n = w * (c.T @ d)
+    p = scipy.linalg.solve_continuous_are(a, b, q, r, s=n)
+    k = np.linalg.solve(r, b.T @ p + n.T)
+    return k, np.linalg.eigvals(a - b @ k)
+
+
+@pytest.mark.parametrize(("length", "g", "w", "q_tilde", "r_tilde"), [
+    (1.0, 9.81, 1000.0, (1.0, 0.01, 5000.0), 1.0),  # the defaults
+    (0.8, 9.81, 100.0, (2.0, 0.1, 500.0), 0.5),
+    (1.3, 3.71, 1e4, (1.0, 0.01, 5e4), 2.0),  # on Mars, a longer pendulum
+])
+def test_one_mass_servo_design_matches_a_hand_built_lqr(length, g, w, q_tilde, r_tilde):
+    design = one_mass_servo_design(length=length, g=g, W=w, q_tilde=q_tilde, r_tilde=r_tilde)
     assert design.K.shape == (1, 3)
     assert design.servo.v_index is None
+    k_ref, poles_ref = _hand_built_one_mass_gain(length, g, w, q_tilde, r_tilde)
+    assert design.K == pytest.approx(k_ref, rel=1e-10, abs=1e-12)
+    assert np.sort_complex(design.closed_loop_poles) == pytest.approx(
+        np.sort_complex(poles_ref), rel=1e-9)
     assert np.all(design.closed_loop_poles.real < 0.0)
     assert riccati_residual(design) < 1e-9
-    direct = lq_servo(augment_servo(one_mass_model(1.0), angle_index=None),
-                      LqWeights(W=1000.0, Q_tilde=[1.0, 0.01, 5000.0], R_tilde=[1.0]))
-    assert design.K == pytest.approx(direct.K)
 
 
 def test_errors_name_the_violated_condition():
