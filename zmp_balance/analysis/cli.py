@@ -106,6 +106,13 @@ def _print_json(payload: dict[str, Any]) -> None:
     sys.stdout.write(json.dumps(_finite(payload), allow_nan=False) + "\n")
 
 
+def _settling(value: float | None, spec: str = ".3f") -> str:
+    """A settling time (or a difference of two) as text; None: the run ended unsettled."""
+    from zmp_balance.analysis.simulation import NOT_SETTLED
+
+    return NOT_SETTLED if value is None else format(value, spec)
+
+
 def _fmt(value: Any, unit: str = "", digits: int = 4) -> str:
     if value is None or (isinstance(value, float) and not math.isfinite(value)):
         return "n/a"
@@ -177,15 +184,17 @@ def _print_design(payload: dict[str, Any], config) -> None:
     if report:
         base = report["continuous_linear"]
         print(f"\nsampled designs against the continuous one (0.1 m step; continuous, linear: "
-              f"rise {base['rise_time']:.3f} s, settling {base['settling_time']:.3f} s, "
+              f"rise {base['rise_time']:.3f} s, settling {_settling(base['settling_time'])}"
+              f"{' s' if base['settling_time'] is not None else ''}, "
               f"undershoot {base['undershoot'] * 1000:.2f} mm)")
         print(f"{'rate Hz':>8} {'|dK|/|K|':>9} {'d rise s':>9} {'d settle s':>10} "
               f"{'d under mm':>10} | nonlinear: {'rise s':>7} {'settle s':>8} {'under mm':>8}")
         for row in report["rates"]:
             nl = row["sampled_nonlinear"]
             print(f"{row['rate_hz']:8g} {row['gain_change']:9.4f} {row['d_rise_time']:+9.3f} "
-                  f"{row['d_settling_time']:+10.3f} {row['d_undershoot'] * 1000:+10.4f} | "
-                  f"{'':10} {nl['rise_time']:7.3f} {nl['settling_time']:8.3f} "
+                  f"{_settling(row['d_settling_time'], '+.3f'):>10} "
+                  f"{row['d_undershoot'] * 1000:+10.4f} | "
+                  f"{'':10} {nl['rise_time']:7.3f} {_settling(nl['settling_time']):>8} "
                   f"{nl['undershoot'] * 1000:8.2f}")
 
 
@@ -252,7 +261,10 @@ def _cmd_simulate(args: argparse.Namespace) -> dict[str, Any]:
                           ("undershoot", "m"), ("theta1_peak", "rad"), ("theta2_peak", "rad"),
                           ("theta2_final", "rad"), ("opposite_direction_until", "s"),
                           ("tracking_error_max", "m"), ("tracking_error_rms", "m")):
-            if key in payload:
+            if key == "settling_time" and result.metrics is not None:
+                value = payload[key]  # a step: None means it has not settled in this run
+                print(f"  {key:24s} {_settling(value)}{' s' if value is not None else ''}")
+            elif key in payload:
                 print(f"  {key:24s} {_fmt(payload[key], unit)}")
         print(f"  {'u_peak':24s} [{_fmt(payload['u_peak'][0])}, {_fmt(payload['u_peak'][1])}] "
               f"rad/s^2")
@@ -436,7 +448,8 @@ def _cmd_compare(args: argparse.Namespace) -> dict[str, Any]:
         for r in rows:
             zeros = ", ".join(f"{z:.3f}" for z in r.rhp_zeros) or "none"
             print(f"{r.model:9} {r.tuning:18} {r.undershoot * 1000:13.3f} "
-                  f"{_fmt(r.rise_time):>7} {r.settling_time:8.3f} {r.bound_one_mass * 1000:9.4f} "
+                  f"{_fmt(r.rise_time):>7} {_settling(r.settling_time):>8} "
+                  f"{r.bound_one_mass * 1000:9.4f} "
                   f"{r.bound_ratio:9.3g} {r.theta2_peak:9.3f} {zeros:>15}")
         if args.plot:
             print(f"plot: {payload['plot']}")

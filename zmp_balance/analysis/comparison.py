@@ -123,8 +123,10 @@ def direct_term_weights(robot: RobotParameters, base: LqWeights, rho: float) -> 
 class ComparisonRow:
     """One tuning on the step. Lengths m, times s, angles rad.
 
+    ``settling_time``: None if the loop has not settled by the end of the run.
     ``bound_one_mass``: the least undershoot ANY one-mass loop settling as fast as this one
-    must show ((1 − δ) r / (e^{q t_s} − 1), q = √(g/l1)); it binds the one-mass rows only.
+    must show ((1 − δ) r / (e^{q t_s} − 1), q = √(g/l1)); it binds the one-mass rows only, and
+    is 0 for a loop that has not settled (t_s → ∞ bounds nothing).
     ``rhp_zeros``: real RHP zeros of this loop's T (pinned at √(g/l) for one mass; the
     controller's own for two masses). ``initial_slope``: −D K_z [1/s], dp/dt at 0⁺ per metre.
     """
@@ -133,7 +135,7 @@ class ComparisonRow:
     tuning: str
     undershoot: float
     rise_time: float
-    settling_time: float
+    settling_time: float | None
     theta2_peak: float
     u_peak: float
     bound_one_mass: float
@@ -162,7 +164,8 @@ def _row(model: str, tuning: str, design: LqDesign, q: float, step: float, durat
     return ComparisonRow(
         model=model, tuning=tuning, undershoot=m.undershoot, rise_time=m.rise_time,
         settling_time=m.settling_time, theta2_peak=m.theta2_peak, u_peak=max(m.u_peak),
-        bound_one_mass=undershoot_lower_bound(q, m.settling_time, step),
+        bound_one_mass=(0.0 if m.settling_time is None
+                        else undershoot_lower_bound(q, m.settling_time, step)),
         rhp_zeros=closed_loop_rhp_zeros(design), initial_slope=initial_zmp_slope(design))
 
 
@@ -227,7 +230,8 @@ class DiscretizationRow:
 
     ``gain_change``: ‖K_d − K_c‖_F / ‖K_c‖_F. ``linear``: step metrics of the sampled controller
     on the linear plant (the sampling effect alone); ``nonlinear``: on the nonlinear ZMP.
-    ``d_rise``, ``d_settling``, ``d_undershoot``: ``linear`` minus the continuous loop's.
+    ``d_rise``, ``d_settling``, ``d_undershoot``: ``linear`` minus the continuous loop's
+    (``d_settling`` None when either has not settled by the end of the run).
     """
 
     rate_hz: float
@@ -235,7 +239,7 @@ class DiscretizationRow:
     linear: dict[str, object]
     nonlinear: dict[str, object]
     d_rise: float
-    d_settling: float
+    d_settling: float | None
     d_undershoot: float
 
 
@@ -269,6 +273,7 @@ def discretization_report(robot: RobotParameters | None = None, weights: LqWeigh
             gain_change=float(np.linalg.norm(design.K - continuous.K)) / k_norm,
             linear=lin.as_dict(), nonlinear=runs["nonlinear"].as_dict(),
             d_rise=lin.rise_time - base.rise_time,
-            d_settling=lin.settling_time - base.settling_time,
+            d_settling=(None if lin.settling_time is None or base.settling_time is None
+                        else lin.settling_time - base.settling_time),
             d_undershoot=lin.undershoot - base.undershoot))
     return base.as_dict(), rows

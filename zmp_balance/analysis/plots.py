@@ -12,10 +12,19 @@ from pathlib import Path
 
 import numpy as np
 
-from zmp_balance.analysis.simulation import SimulationResult
+from zmp_balance.analysis.simulation import SimulationResult, StepMetrics, format_settling
 from zmp_balance.control.design import LqDesign
 
-__all__ = ["plot_head_to_head", "plot_sensitivity", "plot_step_response", "plot_waterbed"]
+__all__ = ["metrics_caption", "plot_head_to_head", "plot_sensitivity", "plot_step_response",
+           "plot_waterbed"]
+
+
+def metrics_caption(m: StepMetrics) -> str:
+    """The figures printed on Fig. 7 (d): rise, settling (or ``not settled``), undershoot."""
+    settling = format_settling(m.settling_time, 2)
+    return (f"rise {m.rise_time:.2f} s, settling "
+            f"{settling + ' s' if m.settling_time is not None else settling}\n"
+            f"undershoot {m.undershoot * 1000:.1f} mm")
 
 
 def _figure(width: float, height: float):
@@ -104,8 +113,7 @@ def plot_step_response(result: SimulationResult, path: str | Path, title: str | 
     ax.grid(True, alpha=0.3)
     if result.metrics is not None:
         m = result.metrics
-        ax.text(0.98, 0.05, f"rise {m.rise_time:.2f} s, settling {m.settling_time:.2f} s\n"
-                            f"undershoot {m.undershoot * 1000:.1f} mm",
+        ax.text(0.98, 0.05, metrics_caption(m),
                 transform=ax.transAxes, ha="right", va="bottom", fontsize=9,
                 bbox={"facecolor": "white", "alpha": 0.8, "edgecolor": "0.8"})
     ax.legend(loc="center right")

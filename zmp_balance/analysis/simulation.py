@@ -27,8 +27,10 @@ from zmp_balance.params import RobotParameters
 
 __all__ = [
     "Reference",
+    "NOT_SETTLED",
     "SimulationResult",
     "StepMetrics",
+    "format_settling",
     "simulate_linear",
     "simulate_sampled",
     "step_metrics",
@@ -48,20 +50,21 @@ class StepMetrics:
     """Step-response figures of the ZMP p [m, s, rad, rad/s²].
 
     rise_time: first time p reaches 90 % of the step (nan if never); settling_time: last time
-    |p − p_ref| exceeds 2 % of the step (0 if never); undershoot: largest excursion opposite to
-    the step (>= 0).
+    |p − p_ref| exceeds 2 % of the step (0 if never), None if the response is still outside
+    the ±2 % band (or not a number) at the end of the run: it has not settled, and the run's
+    length is no settling time; undershoot: largest excursion opposite to the step (>= 0).
     """
 
     zmp_final: float
     rise_time: float
-    settling_time: float
+    settling_time: float | None
     undershoot: float
     theta1_peak: float
     theta2_peak: float
     u_peak: tuple[float, ...]
     theta2_final: float
 
-    def as_dict(self) -> dict[str, float | list[float]]:
+    def as_dict(self) -> dict[str, float | list[float] | None]:
         return {"zmp_final": self.zmp_final, "rise_time": self.rise_time,
                 "settling_time": self.settling_time, "undershoot": self.undershoot,
                 "theta1_peak": self.theta1_peak, "theta2_peak": self.theta2_peak,
@@ -110,8 +113,15 @@ def step_metrics(t: np.ndarray, p: np.ndarray, theta: np.ndarray, u: np.ndarray,
     progress = (pa - initial) * direction
     reached = np.nonzero(progress >= 0.9 * abs(step))[0]
     rise = float(ta[reached[0]] - t0) if reached.size else math.nan
-    outside = np.nonzero(np.abs(pa - (initial + step)) > 0.02 * abs(step))[0]
-    settling = float(ta[outside[-1]] - t0) if outside.size else 0.0
+    # "not <=" so that a NaN sample counts as outside the band.
+    outside = np.nonzero(~(np.abs(pa - (initial + step)) <= 0.02 * abs(step)))[0]
+    settling: float | None
+    if not outside.size:
+        settling = 0.0
+    elif outside[-1] == pa.size - 1:
+        settling = None  # still outside when the run ends: no settling time to report
+    else:
+        settling = float(ta[outside[-1]] - t0)
     theta2 = theta[:, 1] if theta.shape[1] > 1 else np.zeros_like(t)
     return StepMetrics(
         zmp_final=float(p[-1]),
@@ -123,6 +133,14 @@ def step_metrics(t: np.ndarray, p: np.ndarray, theta: np.ndarray, u: np.ndarray,
         u_peak=tuple(float(x) for x in np.max(np.abs(u), axis=0)),
         theta2_final=float(theta2[-1]),
     )
+
+
+NOT_SETTLED = "not settled"
+
+
+def format_settling(settling_time: float | None, digits: int = 3) -> str:
+    """A settling time [s] as text with ``digits`` decimals, ``not settled`` for None."""
+    return NOT_SETTLED if settling_time is None else f"{settling_time:.{digits}f}"
 
 
 def _metrics_for(reference: ReferenceProfile, t, p, theta, u) -> StepMetrics | None:

@@ -25,7 +25,12 @@ from pathlib import Path
 
 import numpy as np
 
-from zmp_balance.analysis.simulation import Reference, simulate_sampled, step_metrics
+from zmp_balance.analysis.simulation import (
+    NOT_SETTLED,
+    Reference,
+    simulate_sampled,
+    step_metrics,
+)
 from zmp_balance.params import ControllerConfig, load_parameter_file
 from zmp_balance.tooling.processes import NodeProcess, config_path, dds_environment
 from zmp_balance.tooling.recording import McapRecorder
@@ -310,15 +315,25 @@ def _report(recorder: Recorder, config: ControllerConfig, args, t_step: float) -
     ]
     print(f"\nZMP step of {args.step} m, {config.design} LQ servo at {rate:g} Hz "
           f"(commands received at {achieved:.0f} Hz)\n")
-    print(f"| {'metric':26s} | {'over DDS':>10s} | {'offline sim':>11s} |")
-    print(f"|{'-' * 28}|{'-' * 12}|{'-' * 13}|")
-    for name, a, b in rows:
-        print(f"| {name:26s} | {a:10.4f} | {b:11.4f} |")
+    print("\n".join(metrics_table(rows)))
     png = args.out / "step_response.png"
     _plot(png, tz, zmp[:, 0], tr, ref[:, 0], tj, joints, tc, cmd, args.step)
     print(f"\nplot:      {png}\nrecording: {args.out / 'closed_loop.mcap'} "
           f"(Foxglove or PlotJuggler)\nlogs:      {args.out / 'logs'}")
     return 0
+
+
+def metrics_table(rows: list[tuple[str, float | None, float | None]]) -> list[str]:
+    """The Markdown table of (metric, over DDS, offline sim) rows; None (a settling time of a
+    response still outside its band at the end of the run) shows as ``not settled``."""
+
+    def cell(value: float | None, width: int) -> str:
+        return f"{NOT_SETTLED:>{width}s}" if value is None else f"{value:{width}.4f}"
+
+    lines = [f"| {'metric':26s} | {'over DDS':>11s} | {'offline sim':>11s} |",
+             f"|{'-' * 28}|{'-' * 13}|{'-' * 13}|"]
+    lines += [f"| {name:26s} | {cell(a, 11)} | {cell(b, 11)} |" for name, a, b in rows]
+    return lines
 
 
 def _plot(path: Path, tz, zmp, tr, ref, tj, joints, tc, cmd, step: float) -> None:
