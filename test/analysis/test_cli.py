@@ -206,3 +206,47 @@ def test_json_stdout_is_only_json_in_a_real_process():
     assert result.returncode == 0, result.stderr
     payload = json.loads(result.stdout)
     assert payload["zmp_final"] == pytest.approx(0.1, abs=1e-3)
+
+
+@pytest.mark.parametrize(("args", "needles"), [
+    # The MemoryError traceback of issue 8: 1e12 samples asked of numpy.
+    (["simulate", "--duration", "1e9"], ["--duration", "'1e9'", "600 s", "samples"]),
+    (["simulate", "--duration", "0.0001"], ["--duration", "'0.0001'", ">= 0.001 s"]),
+    (["simulate", "--rate", "1e6"], ["--rate", "'1e6'", "2000 Hz", "DDS"]),
+    (["simulate", "--plant", "nonlinear", "--rate", "0.5"], ["--rate", "'0.5'", ">= 1 Hz"]),
+    (["design", "--rate", "3000"], ["--rate", "'3000'", "2000 Hz"]),
+    (["design", "--rates", "100,5000"], ["--rates", "'5000'", "2000 Hz"]),
+    (["design", "--rates", ",".join(["100"] * 21)], ["--rates", "21 rates", "bound 20"]),
+    (["waterbed", "--omega-max", "1e300", "--s-band-db", "-1", "--length", "1"],
+     ["--omega-max", "'1e300'", "6283.19 rad/s", "Nyquist"]),
+    (["waterbed", "--omega-max", "0", "--s-band-db", "-1", "--length", "1"],
+     ["--omega-max", "'0'", "> 0 rad/s"]),
+])
+def test_arguments_that_size_a_computation_are_bounded(args, needles):
+    result = run_cli(*args, "--json")
+    assert result.returncode == 2, result.stderr
+    assert result.stdout == ""
+    lines = result.stderr.strip().splitlines()
+    assert len(lines) == 1 and "Traceback" not in result.stderr, result.stderr
+    for needle in needles:
+        assert needle in lines[0]
+
+
+def test_the_bounds_themselves_are_accepted_and_fit_the_simulation(capsys):
+    from zmp_balance.analysis import cli
+    from zmp_balance.analysis.comparison import physics_rate_for
+    from zmp_balance.analysis.simulation import MAX_SAMPLES
+
+    parser = cli._parser()
+    assert parser.parse_args(["simulate", "--duration", "600", "--rate", "2000"]).duration == 600
+    assert parser.parse_args(["simulate", "--duration", "0.001", "--rate", "1"]).rate == 1.0
+    assert parser.parse_args(["design", "--rates", ",".join(["2000"] * 20)]).rates == [2000] * 20
+    # The longest run at the fastest rate (and on the 1 ms grid) stays within the library's
+    # sample bound, so no accepted command line reaches its ValueError.
+    low, high = cli.RATE_BOUNDS_HZ
+    for rate in (low, high):
+        assert cli.DURATION_BOUNDS_S[1] * physics_rate_for(rate) <= MAX_SAMPLES
+    assert cli.DURATION_BOUNDS_S[1] / 1e-3 <= MAX_SAMPLES
+    payload = run_json(capsys, "waterbed", "--omega-max", f"{cli.OMEGA_MAX_BOUND!r}",
+                       "--s-band-db", "-1", "--length", "1")
+    assert math.isfinite(payload["s_inf_lower_bound_db"])

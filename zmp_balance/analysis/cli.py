@@ -12,7 +12,9 @@ Subcommands (each takes ``--json``: one JSON object on stdout and nothing else):
 
 ``--params FILE`` reads the controller's ROS 2 parameter YAML (``controller: ros__parameters:``
 or ``/**:``). Bad input (missing file, unknown key, bad value, bad argument) exits with status 2
-and one line on stderr.
+and one line on stderr. Arguments that size a computation have bounds, each with its reason in
+the error: ``--rate`` and every ``--rates`` entry 1 to 2000 Hz, at most 20 ``--rates``,
+``--duration`` 0.001 to 600 s, ``--omega-max`` up to π × 2000 rad/s.
 """
 
 from __future__ import annotations
@@ -85,9 +87,57 @@ def _finite_float(text: str) -> float:
     return value
 
 
+# Bounds of the arguments that size a computation, each with what a real loop or the memory
+# can honour. Without them --duration 1e9 asked numpy for 1e12 samples (MemoryError traceback).
+RATE_BOUNDS_HZ = (1.0, 2000.0)
+RATE_WHY = ("below 1 Hz one control period outlasts the whole step response (closed-loop poles "
+            "at 1-3 rad/s)",
+            "a control loop over DDS keeps its period up to about 2 kHz (docs/performance.md; "
+            "the controller's control_rate_hz has the same bound)")
+DURATION_BOUNDS_S = (1e-3, 600.0)
+DURATION_WHY = ("the output grid is 1 ms",
+                "600 s is 6e5 samples on the 1 ms grid (1.2e6 at 2 kHz, about 100 MB) and a ZMP "
+                "step settles within seconds")
+MAX_RATES = 20
+RATES_WHY = "each rate costs a design and two 10 s simulations (about a second each)"
+OMEGA_MAX_BOUND = math.pi * RATE_BOUNDS_HZ[1]
+OMEGA_WHY = ("", "no sampled loop shapes |S| above its Nyquist frequency, pi x 2 kHz for the "
+                 "fastest control loop")
+
+
+def _bounded_float(low: float, high: float, unit: str, why: tuple[str, str],
+                   low_open: bool = False):
+    """argparse type: a finite number in [low, high] (or (low, high] if ``low_open``); the
+    error names the value, the bound it breaks and why that bound is there (``why``: the
+    reasons for the low and the high bound)."""
+
+    def parse(text: str) -> float:
+        value = _finite_float(text)
+        if value > high:
+            raise argparse.ArgumentTypeError(f"{text!r} is above the bound {high:g} {unit}: "
+                                             f"{why[1]}")
+        if value < low or (low_open and value == low):
+            reason = f": {why[0]}" if why[0] else ""
+            raise argparse.ArgumentTypeError(
+                f"{text!r} must be {'>' if low_open else '>='} {low:g} {unit}{reason}")
+        return value
+
+    parse.__name__ = "number"
+    return parse
+
+
+_rate = _bounded_float(*RATE_BOUNDS_HZ, "Hz", RATE_WHY)
+_duration = _bounded_float(*DURATION_BOUNDS_S, "s", DURATION_WHY)
+_omega_max = _bounded_float(0.0, OMEGA_MAX_BOUND, "rad/s", OMEGA_WHY, low_open=True)
+
+
 def _rate_list(text: str) -> list[float]:
+    parts = [part.strip() for part in text.split(",") if part.strip()]
+    if len(parts) > MAX_RATES:
+        raise argparse.ArgumentTypeError(f"{len(parts)} rates in {text!r}, above the bound "
+                                         f"{MAX_RATES}: {RATES_WHY}")
     try:
-        rates = [_positive_float(part.strip()) for part in text.split(",") if part.strip()]
+        rates = [_rate(part) for part in parts]
     except argparse.ArgumentTypeError as error:
         raise argparse.ArgumentTypeError(f"rates: {error}") from None
     if not rates:
@@ -494,23 +544,25 @@ def _parser() -> _Parser:
     sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
 
     p = sub.add_parser("design", parents=[common, params], help="LQ servo gain (eq. 10-12)")
-    p.add_argument("--rate", type=_positive_float, metavar="HZ",
-                   help="sampled (discrete) design at this control rate; default continuous")
+    p.add_argument("--rate", type=_rate, metavar="HZ",
+                   help="sampled (discrete) design at this control rate (1 to 2000 Hz); "
+                        "default continuous")
     p.add_argument("--rates", type=_rate_list, metavar="HZ,HZ,...",
                    help="also report how gain and step response move from the continuous design "
-                        "at these rates (e.g. 100,200,500,1000)")
+                        "at these rates (e.g. 100,200,500,1000; at most 20, each 1 to 2000 Hz)")
     p.set_defaults(handler=_cmd_design)
 
     p = sub.add_parser("simulate", parents=[common, params], help="closed-loop ZMP response")
     p.add_argument("--step", type=_finite_float, default=0.1, metavar="M",
                    help="reference amplitude [m] (slope [m/s] for a ramp); default 0.1")
-    p.add_argument("--duration", type=_positive_float, default=5.0, metavar="S",
-                   help="simulated time [s]; default 5")
+    p.add_argument("--duration", type=_duration, default=5.0, metavar="S",
+                   help="simulated time [s], 0.001 to 600; default 5")
     p.add_argument("--plant", choices=("linear", "nonlinear"), default="linear",
                    help="linear model (eq. 7) or nonlinear ZMP of the two point masses")
-    p.add_argument("--rate", type=_positive_float, metavar="HZ",
-                   help="sampled controller (discrete design) at this rate; default continuous "
-                        "for the linear plant, control_rate_hz for the nonlinear one")
+    p.add_argument("--rate", type=_rate, metavar="HZ",
+                   help="sampled controller (discrete design) at this rate, 1 to 2000 Hz; "
+                        "default continuous for the linear plant, control_rate_hz for the "
+                        "nonlinear one")
     p.add_argument("--reference", choices=("step", "ramp", "sine"), default="step")
     p.add_argument("--plot", metavar="FILE.png", help="draw Fig. 7 (a)-(d) to this PNG")
     p.set_defaults(handler=_cmd_simulate)
@@ -529,8 +581,8 @@ def _parser() -> _Parser:
     p.set_defaults(handler=_cmd_zeros)
 
     p = sub.add_parser("waterbed", parents=[common], help="lower bound of ||S||inf (eq. 6)")
-    p.add_argument("--omega-max", type=_positive_float, required=True, metavar="W",
-                   help="end of the band [rad/s]")
+    p.add_argument("--omega-max", type=_omega_max, required=True, metavar="W",
+                   help="end of the band [rad/s], at most pi x 2000")
     p.add_argument("--s-band-db", type=_finite_float, required=True, metavar="DB",
                    help="peak of |S| on [0, omega_max] [dB], < 0")
     p.add_argument("--length", type=_positive_float, required=True, metavar="L",
