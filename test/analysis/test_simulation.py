@@ -166,3 +166,14 @@ def test_ramp_and_sine_references(design):
         Reference("triangle")
     with pytest.raises(ValueError, match="duration"):
         simulate_linear(design, duration=0.0)
+
+
+def test_a_run_too_long_for_memory_is_refused_before_allocating(design):
+    from zmp_balance.analysis.simulation import MAX_SAMPLES
+
+    with pytest.raises(ValueError, match=r"duration = 1000000000.0 s: 1e\+12 samples"):
+        simulate_linear(design, duration=1e9)
+    sampled = two_mass_servo_design(ROBOT, rate_hz=500.0)
+    too_long = 1.001 * MAX_SAMPLES / 1000.0
+    with pytest.raises(ValueError, match="duration"):
+        simulate_sampled(sampled, ROBOT, duration=too_long, rate_hz=500.0)

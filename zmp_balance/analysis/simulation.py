@@ -26,6 +26,7 @@ from zmp_balance.control.reference import ReferenceProfile
 from zmp_balance.params import RobotParameters
 
 __all__ = [
+    "MAX_SAMPLES",
     "Reference",
     "NOT_SETTLED",
     "SimulationResult",
@@ -35,6 +36,18 @@ __all__ = [
     "simulate_sampled",
     "step_metrics",
 ]
+
+
+MAX_SAMPLES = 2_000_000
+"""Most samples one simulation stores (about 90 bytes each: 180 MB); beyond, ValueError names
+the duration instead of numpy failing with a MemoryError deep inside."""
+
+
+def _check_samples(samples: int, duration: float, step: str) -> int:
+    if samples > MAX_SAMPLES:
+        raise ValueError(f"duration = {duration!r} s: {samples:.3g} samples of {step}, above "
+                         f"the bound of {MAX_SAMPLES:.3g} that fit in memory")
+    return samples
 
 
 Reference = ReferenceProfile
@@ -168,7 +181,7 @@ def simulate_linear(design: LqDesign, reference: ReferenceProfile | None = None,
     big[:n, :n], big[:n, n:] = a_cl, e
     phi = scipy.linalg.expm(big * dt)
     ad, bd = phi[:n, :n], phi[:n, n]
-    steps = round(duration / dt)
+    steps = _check_samples(round(duration / dt), duration, f"dt = {dt:g} s")
     t = np.arange(steps + 1) * dt
     r = np.array([reference(ti) for ti in t])
     x = np.zeros((steps + 1, n))
@@ -208,7 +221,8 @@ def simulate_sampled(design: LqDesign, robot: RobotParameters,
         # Otherwise the controller would silently run at another rate than its gain's.
         raise ValueError(f"physics_rate_hz = {physics_rate_hz!r} must be a whole multiple of "
                          f"rate_hz = {rate_hz!r}")
-    steps = round(duration * physics_rate_hz)
+    steps = _check_samples(round(duration * physics_rate_hz), duration,
+                           f"1/physics_rate_hz = {h:g} s")
     controller = ServoController(design.K, limits)
     t = np.empty(steps + 1)
     x = np.empty((steps + 1, 6))
