@@ -133,3 +133,19 @@ def test_sensitivity_is_one_over_one_plus_the_loop_broken_at_the_error(design):
 def test_discrete_design_is_rejected():
     with pytest.raises(ValueError, match="continuous"):
         sensitivity(two_mass_servo_design(rate_hz=200.0), [1.0])
+
+
+@pytest.mark.parametrize("ratio", [1e-6, 0.1, 1.0, 3.19, 1e3, 1e6])
+def test_exponent_is_theta_over_pi_minus_theta(ratio):
+    theta = 2.0 * math.atan(ratio)  # where π − θ is not yet lost to rounding
+    assert waterbed_exponent(ratio * 3.0, 3.0) == pytest.approx(theta / (math.pi - theta),
+                                                                rel=1e-9)
+
+
+def test_exponent_of_a_far_band_is_finite_or_a_one_line_error():
+    # π − θ = 2 arctan(q/ω) → 2q/ω: the exponent tends to πω/(2q); π/2 − arctan(ω/q) is 0 in
+    # double precision from ω/q ≈ 1e16 on (it was a ZeroDivisionError).
+    assert waterbed_exponent(1e20, 1.0) == pytest.approx(math.pi / 2 * 1e20, rel=1e-12)
+    assert waterbed_lower_bound_db(10.0, -1.0, 1e300) > 1e150  # a 1e300 m pendulum
+    with pytest.raises(ValueError, match="omega_max / zero"):
+        waterbed_exponent(1e300, 1e-10)

@@ -64,8 +64,14 @@ def waterbed_exponent(omega_max: float, zero: float) -> float:
     """θ/(π − θ) with θ = 2 arctan(ω_max/q): ‖S‖∞ [dB] ≥ exponent × (−band peak [dB])."""
     omega_max = _check_positive("omega_max", omega_max, "rad/s")
     zero = _check_positive("zero", zero, "rad/s (a real right-half-plane zero)")
-    phi = math.atan(omega_max / zero)
-    return phi / (0.5 * math.pi - phi)
+    # π − θ = 2 arctan(q/ω_max) exactly; computed so, it never rounds to 0 (1/0 for
+    # ω_max/q > 1e16, e.g. --length 1e300, with π/2 − arctan(ω_max/q)).
+    rest = math.atan(zero / omega_max)
+    exponent = math.atan(omega_max / zero) / rest if rest > 0.0 else math.inf
+    if not math.isfinite(exponent):
+        raise ValueError(f"omega_max / zero = {omega_max:g} / {zero:g}: the exponent of the "
+                         f"bound is not finite in double precision")
+    return exponent
 
 
 def waterbed_lower_bound_db_for_zero(omega_max: float, s_band_db: float, zero: float) -> float:
