@@ -250,3 +250,36 @@ def test_the_bounds_themselves_are_accepted_and_fit_the_simulation(capsys):
     payload = run_json(capsys, "waterbed", "--omega-max", f"{cli.OMEGA_MAX_BOUND!r}",
                        "--s-band-db", "-1", "--length", "1")
     assert math.isfinite(payload["s_inf_lower_bound_db"])
+
+
+@pytest.mark.parametrize(("args", "needles"), [
+    # The model's sizes: these were OverflowError and slycot tracebacks.
+    (["zeros", "--model", "two-mass", "--l1", "1e300"], ["--l1", "'1e300'", "100 m"]),
+    (["zeros", "--model", "two-mass", "--l2", "1e300"], ["--l2", "'1e300'", "100 m"]),
+    (["zeros", "--model", "one-mass", "--length", "1e-300"], ["--length", "'1e-300'", "0.001 m"]),
+    (["zeros", "--model", "two-mass", "--m1", "1e308"], ["--m1", "'1e308'", "10000 kg"]),
+    (["waterbed", "--omega-max", "10", "--s-band-db", "-1", "--length", "1", "--g", "1e300"],
+     ["--g", "'1e300'", "100 m/s^2"]),
+])
+def test_the_model_sizes_are_bounded(capsys, args, needles):
+    assert main([*args, "--json"]) == 2
+    out, err = capsys.readouterr()
+    lines = err.strip().splitlines()
+    assert out == "" and len(lines) == 1
+    for needle in needles:
+        assert needle in lines[0]
+
+
+@pytest.mark.parametrize("corner", [(1e-3, 1e4, 1e-3, 100.0, 0.1), (1e4, 1e-3, 100.0, 0.0, 100.0),
+                                    (1e-3, 1e-3, 100.0, 1e-3, 0.1), (1e4, 1e4, 1e-3, 0.0, 100.0)])
+def test_the_model_size_bounds_are_computable(capsys, corner):
+    m1, m2, l1, l2, g = (repr(x) for x in corner)
+    payload = run_json(capsys, "zeros", "--model", "two-mass", "--m1", m1, "--m2", m2,
+                       "--l1", l1, "--l2", l2, "--g", g)
+    if corner[3] == 0.0:  # the one-mass limit: zeros ±√(g/l1)
+        q = math.sqrt(corner[4] / corner[2])
+        assert np.array(payload["zeros"]) == pytest.approx(np.array([[-q, 0.0], [q, 0.0]]),
+                                                           rel=1e-6)
+    one = run_json(capsys, "zeros", "--model", "one-mass", "--length", l1, "--g", g)
+    q = math.sqrt(corner[4] / corner[2])
+    assert np.array(one["zeros"]) == pytest.approx(np.array([[-q, 0.0], [q, 0.0]]), rel=1e-6)

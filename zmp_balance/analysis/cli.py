@@ -14,7 +14,8 @@ Subcommands (each takes ``--json``: one JSON object on stdout and nothing else):
 or ``/**:``). Bad input (missing file, unknown key, bad value, bad argument) exits with status 2
 and one line on stderr. Arguments that size a computation have bounds, each with its reason in
 the error: ``--rate`` and every ``--rates`` entry 1 to 2000 Hz, at most 20 ``--rates``,
-``--duration`` 0.001 to 600 s, ``--omega-max`` up to π × 2000 rad/s.
+``--duration`` 0.001 to 600 s, ``--omega-max`` up to π × 2000 rad/s; the model's masses
+1 g to 10 t, lengths 1 mm to 100 m (``--l2`` from 0), ``--g`` 0.1 to 100 m/s².
 """
 
 from __future__ import annotations
@@ -126,9 +127,23 @@ def _bounded_float(low: float, high: float, unit: str, why: tuple[str, str],
     return parse
 
 
+# The model's sizes (zeros, waterbed): outside these, l², g l or √(g/l) leave the range the
+# zero computation handles (--l1 1e300 overflowed, --length 1e-300 broke slycot: tracebacks).
+MASS_BOUNDS_KG = (1e-3, 1e4)
+MASS_WHY = ("a point mass under 1 g is no body to balance", "10 t is beyond any walking robot")
+LENGTH_BOUNDS_M = (1e-3, 100.0)
+LENGTH_WHY = ("a link under 1 mm is no leg", "a link over 100 m is no robot standing on a foot")
+G_BOUNDS = (0.1, 100.0)
+G_WHY = ("below a small moon's gravity nothing stands on a foot",
+         "10 g is beyond any robot's structure")
+
 _rate = _bounded_float(*RATE_BOUNDS_HZ, "Hz", RATE_WHY)
 _duration = _bounded_float(*DURATION_BOUNDS_S, "s", DURATION_WHY)
 _omega_max = _bounded_float(0.0, OMEGA_MAX_BOUND, "rad/s", OMEGA_WHY, low_open=True)
+_mass = _bounded_float(*MASS_BOUNDS_KG, "kg", MASS_WHY)
+_length = _bounded_float(*LENGTH_BOUNDS_M, "m", LENGTH_WHY)
+_upper_length = _bounded_float(0.0, LENGTH_BOUNDS_M[1], "m", ("", LENGTH_WHY[1]))
+_gravity = _bounded_float(*G_BOUNDS, "m/s^2", G_WHY)
 
 
 def _rate_list(text: str) -> list[float]:
@@ -571,13 +586,13 @@ def _parser() -> _Parser:
     p.add_argument("--model", choices=("one-mass", "two-mass"))
     p.add_argument("--table", action="store_true",
                    help="the four cases of eq. (9): the paper's delta against ours")
-    p.add_argument("--m1", type=_positive_float, default=30.0, help="kg, default 30")
-    p.add_argument("--m2", type=_positive_float, default=40.0, help="kg, default 40")
-    p.add_argument("--l1", type=_positive_float, default=1.0, help="m, default 1")
-    p.add_argument("--l2", type=_finite_float, default=0.5, help="m (>= 0), default 0.5")
-    p.add_argument("--length", type=_positive_float, default=1.0,
+    p.add_argument("--m1", type=_mass, default=30.0, help="kg, default 30")
+    p.add_argument("--m2", type=_mass, default=40.0, help="kg, default 40")
+    p.add_argument("--l1", type=_length, default=1.0, help="m, default 1")
+    p.add_argument("--l2", type=_upper_length, default=0.5, help="m (>= 0), default 0.5")
+    p.add_argument("--length", type=_length, default=1.0,
                    help="one-mass pendulum length l [m], default 1")
-    p.add_argument("--g", type=_positive_float, default=9.81, help="m/s^2, default 9.81")
+    p.add_argument("--g", type=_gravity, default=9.81, help="m/s^2, default 9.81")
     p.set_defaults(handler=_cmd_zeros)
 
     p = sub.add_parser("waterbed", parents=[common], help="lower bound of ||S||inf (eq. 6)")
@@ -585,9 +600,9 @@ def _parser() -> _Parser:
                    help="end of the band [rad/s], at most pi x 2000")
     p.add_argument("--s-band-db", type=_finite_float, required=True, metavar="DB",
                    help="peak of |S| on [0, omega_max] [dB], < 0")
-    p.add_argument("--length", type=_positive_float, required=True, metavar="L",
+    p.add_argument("--length", type=_length, required=True, metavar="L",
                    help="one-mass pendulum length [m]")
-    p.add_argument("--g", type=_positive_float, default=9.81, help="m/s^2, default 9.81")
+    p.add_argument("--g", type=_gravity, default=9.81, help="m/s^2, default 9.81")
     p.add_argument("--plot", metavar="FILE.png", help="draw Fig. 5 to this PNG")
     p.set_defaults(handler=_cmd_waterbed)
 
