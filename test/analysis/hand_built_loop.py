@@ -84,10 +84,14 @@ def _crossing(t: np.ndarray, y: np.ndarray, i: int, level: float) -> float:
 
 def step_figures(step: float = 0.1, duration: float = 10.0, dt: float = 1e-4,
                  k: np.ndarray | None = None) -> StepFigures:
-    """90 % rise, 2 % settling and undershoot of the p response to a step at t = 0."""
+    """90 % rise, 2 % settling and undershoot of the linear loop's p response to a step."""
     t = np.linspace(0.0, duration, round(duration / dt) + 1)
     response = control.step_response(closed_loop(k), T=t)
-    p = step * np.asarray(response.outputs).reshape(-1)
+    return figures_of(t, step * np.asarray(response.outputs).reshape(-1), step)
+
+
+def figures_of(t: np.ndarray, p: np.ndarray, step: float) -> StepFigures:
+    """The figures of a response p(t) to a step at t = 0, interpolated between samples."""
     rise_index = int(np.argmax(p >= 0.9 * step))
     outside = np.nonzero(np.abs(p - step) > 0.02 * step)[0]
     last = int(outside[-1])
@@ -95,3 +99,40 @@ def step_figures(step: float = 0.1, duration: float = 10.0, dt: float = 1e-4,
     return StepFigures(rise_time=_crossing(t, p, rise_index, 0.9 * step),
                        settling_time=_crossing(t, p, last + 1, level),
                        undershoot=float(max(0.0, -p.min())), final=float(p[-1]))
+
+
+def nonlinear_zmp(q: np.ndarray, dq: np.ndarray, ddq: np.ndarray) -> float:
+    """Exact ZMP of the two point masses, p = Σ m (x (z̈ + g) − z ẍ) / Σ m (z̈ + g), written
+    out again from the positions m1 at l1 (sin θ1, cos θ1), m2 at m1 + l2 (sin φ, cos φ),
+    φ = θ1 + θ2, with the accelerations differentiated by hand."""
+    (t1, t2), (w1, w2), (a1, a2) = q, dq, ddq
+    phi, dphi, ddphi = t1 + t2, w1 + w2, a1 + a2
+    x1, z1 = L1 * math.sin(t1), L1 * math.cos(t1)
+    ddx1 = L1 * (math.cos(t1) * a1 - math.sin(t1) * w1**2)
+    ddz1 = -L1 * (math.sin(t1) * a1 + math.cos(t1) * w1**2)
+    x2, z2 = x1 + L2 * math.sin(phi), z1 + L2 * math.cos(phi)
+    ddx2 = ddx1 + L2 * (math.cos(phi) * ddphi - math.sin(phi) * dphi**2)
+    ddz2 = ddz1 - L2 * (math.sin(phi) * ddphi + math.cos(phi) * dphi**2)
+    return ((M1 * (x1 * (ddz1 + G) - z1 * ddx1) + M2 * (x2 * (ddz2 + G) - z2 * ddx2))
+            / (M1 * (ddz1 + G) + M2 * (ddz2 + G)))
+
+
+def nonlinear_step(step: float = 0.1, duration: float = 10.0, dt: float = 1e-3,
+                   k: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """(t, p) of the continuous controller u = −K x on θ̈ = u with the exact ZMP, ż = p_ref − p,
+    v̇ = θ2, integrated by scipy's adaptive RK (rtol 1e-10) and sampled every ``dt``."""
+    import scipy.integrate
+
+    k = lq_gain() if k is None else k
+
+    def rhs(_t: float, x: np.ndarray) -> np.ndarray:
+        u = -k @ x
+        p = nonlinear_zmp(x[0:2], x[2:4], u)
+        return np.array([x[2], x[3], u[0], u[1], step - p, x[1]])
+
+    t = np.linspace(0.0, duration, round(duration / dt) + 1)
+    sol = scipy.integrate.solve_ivp(rhs, (0.0, duration), np.zeros(6), t_eval=t, rtol=1e-10,
+                                    atol=1e-12, method="DOP853")
+    x = sol.y.T
+    u = -x @ k.T
+    return t, np.array([nonlinear_zmp(xi[0:2], xi[2:4], ui) for xi, ui in zip(x, u, strict=True)])

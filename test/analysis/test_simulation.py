@@ -107,11 +107,34 @@ def test_fig7_brief_opposite_direction_transient(fig7, hand):
     assert np.all(fig7.p[fig7.t >= 1.0] > 0.0)
 
 
-def test_sampled_linear_plant_converges_to_the_continuous_simulation(design, fig7):
+def _sampled_error(design, reference_p, zmp_model, rate):
+    """max |p| difference of the sampled loop at ``rate`` (physics at the same rate) from a
+    continuous-time reference on the 1 ms grid, and the sampled result."""
     sampled = simulate_sampled(design, ROBOT, Reference("step", 0.1), duration=10.0,
-                               rate_hz=1000.0, physics_rate_hz=1000.0, zmp_model="linear")
-    assert np.max(np.abs(sampled.p - fig7.p)) < 2e-3
-    assert sampled.metrics.undershoot == pytest.approx(fig7.metrics.undershoot, rel=0.02)
+                               rate_hz=rate, physics_rate_hz=rate, zmp_model=zmp_model)
+    every = round(rate / 1000.0)
+    return float(np.max(np.abs(sampled.p[::every] - reference_p))), sampled
+
+
+def test_sampled_linear_plant_converges_to_the_continuous_simulation(design, fig7):
+    # The sampled loop (command held over a period, the ZMP measured with the acceleration
+    # still in force) departs from the continuous one by O(h): 4e-5 m at 1 ms, half at 0.5 ms.
+    error_1k, sampled = _sampled_error(design, fig7.p, "linear", 1000.0)
+    error_2k, _ = _sampled_error(design, fig7.p, "linear", 2000.0)
+    assert error_1k < 5e-5
+    assert error_1k / error_2k == pytest.approx(2.0, rel=0.05)
+    # |min a − min b| <= max |a − b|: the undershoots can differ by no more than that.
+    assert abs(sampled.metrics.undershoot - fig7.metrics.undershoot) <= error_1k
+
+
+def test_sampled_nonlinear_plant_converges_to_a_hand_built_continuous_one(design):
+    # Reference: θ̈ = u = −K x with the exact ZMP of the two masses written out again and
+    # integrated by an adaptive RK (hand_built_loop.nonlinear_step). Again O(h).
+    _, exact = hand_built_loop.nonlinear_step(step=0.1, duration=10.0, dt=DT)
+    error_1k, _ = _sampled_error(design, exact, "nonlinear", 1000.0)
+    error_2k, _ = _sampled_error(design, exact, "nonlinear", 2000.0)
+    assert error_1k < 5e-5
+    assert error_1k / error_2k == pytest.approx(2.0, rel=0.05)
 
 
 def test_nonlinear_plant_is_linear_for_small_steps(design):
@@ -123,15 +146,30 @@ def test_nonlinear_plant_is_linear_for_small_steps(design):
     assert np.max(np.abs(nonlinear.p - linear.p)) / step < 2e-2
 
 
+@pytest.fixture(scope="module")
+def nonlinear_continuous():
+    """Figures of the continuous controller on the exact-ZMP plant, built by hand (1.690 s
+    rise, 3.070 s settling, 13.749 mm undershoot)."""
+    t, p = hand_built_loop.nonlinear_step(step=0.1, duration=12.0, dt=DT / 10)
+    return hand_built_loop.figures_of(t, p, 0.1)
+
+
 @pytest.mark.parametrize("rate", [100.0, 200.0, 500.0, 1000.0])
-def test_discrete_designs_track_on_the_nonlinear_plant(rate):
+def test_discrete_designs_track_on_the_nonlinear_plant(rate, nonlinear_continuous):
     design = two_mass_servo_design(ROBOT, rate_hz=rate)
     result = simulate_sampled(design, ROBOT, Reference("step", 0.1), duration=12.0,
                               rate_hz=rate, zmp_model="nonlinear", limits=(10.0, 30.0))
     m = result.metrics
-    assert m.zmp_final == pytest.approx(0.1, abs=1e-4)
+    assert m.zmp_final == pytest.approx(0.1, abs=1e-6)
     assert abs(m.theta2_final) < 1e-3
-    assert m.settling_time < 4.0
+    # The sampled design converges to the continuous one at first order in h = 1/rate
+    # (test_design); so do the figures: 26 ms of rise at 100 Hz, 2 ms at 1 kHz. Bound: 3 h
+    # plus the 1 ms grid the figures are read on; the undershoot moves by 8.5e-5 m at 100 Hz.
+    ref = nonlinear_continuous
+    h = 1.0 / rate
+    assert abs(m.rise_time - ref.rise_time) <= 3.0 * h + DT
+    assert abs(m.settling_time - ref.settling_time) <= 3.0 * h + DT
+    assert abs(m.undershoot - ref.undershoot) <= 0.01 * h
 
 
 def test_step_metrics_of_a_known_signal():
