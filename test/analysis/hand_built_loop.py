@@ -136,3 +136,30 @@ def nonlinear_step(step: float = 0.1, duration: float = 10.0, dt: float = 1e-3,
     x = sol.y.T
     u = -x @ k.T
     return t, np.array([nonlinear_zmp(xi[0:2], xi[2:4], ui) for xi, ui in zip(x, u, strict=True)])
+
+
+def input_reversals(step: float = 0.1, duration: float = 5.0, dt: float = 1e-4
+                    ) -> tuple[float, float]:
+    """When each input u = −K x of the linear loop first changes sign after the step
+    (interpolated), from python-control's step response of the closed loop with output u."""
+    a, b, _, _ = servo_plant()
+    k = lq_gain()
+    e_z = np.zeros((6, 1))
+    e_z[4, 0] = 1.0
+    t = np.linspace(0.0, duration, round(duration / dt) + 1)
+    u = step * np.asarray(control.step_response(control.ss(a - b @ k, e_z, -k, np.zeros((2, 1))),
+                                                T=t).outputs)[:, 0, :]
+    times = []
+    for row in u:
+        first = int(np.argmax(np.abs(row) > 1e-6 * np.abs(row).max()))
+        flipped = first + int(np.argmax(row[first:] * np.sign(row[first]) < 0.0))
+        times.append(_crossing(t, row, flipped, 0.0))
+    return times[0], times[1]
+
+
+def last_negative(step: float = 0.1, duration: float = 5.0, dt: float = 1e-4) -> float:
+    """When p last crosses 0 upward after the step (the end of the opposite transient)."""
+    t = np.linspace(0.0, duration, round(duration / dt) + 1)
+    p = step * np.asarray(control.step_response(closed_loop(), T=t).outputs).reshape(-1)
+    last = int(np.nonzero(p < 0.0)[0][-1])
+    return _crossing(t, p, last + 1, 0.0)

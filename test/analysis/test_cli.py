@@ -10,6 +10,7 @@ import subprocess
 import sys
 from pathlib import Path
 
+import hand_built_loop
 import numpy as np
 import pytest
 
@@ -71,8 +72,8 @@ def test_design_rates_report_shrinks_with_the_period(capsys):
     changes = [r["gain_change"] for r in rates]
     assert changes[0] / changes[1] == pytest.approx(2.0, rel=0.05)
     assert changes[0] / changes[3] == pytest.approx(10.0, rel=0.05)
-    for r in rates:
-        assert r["sampled_nonlinear"]["zmp_final"] == pytest.approx(0.1, abs=1e-3)
+    for r in rates:  # settled to within 1e-8 m after the 10 s run
+        assert r["sampled_nonlinear"]["zmp_final"] == pytest.approx(0.1, abs=1e-6)
 
 
 def test_simulate_json_defaults(capsys):
@@ -81,12 +82,22 @@ def test_simulate_json_defaults(capsys):
                 "theta2_peak", "u_peak"):
         assert key in payload
     assert payload["plant"] == "linear" and payload["controller"] == "continuous"
-    assert payload["zmp_final"] == pytest.approx(0.1, abs=1e-3)
-    assert 0.0 < payload["undershoot"] < 0.02
+    # Against the loop built without zmp_balance (test/analysis/hand_built_loop.py), read on
+    # the 1 ms grid: p(5 s) = 0.099983 m, 13.735 mm undershoot (the grid sees it at most 1e-7 m
+    # short), p < 0 until 0.4254 s, the inputs reverse at 0.7664 s and 0.7656 s.
+    hand = hand_built_loop.step_figures(step=0.1, duration=5.0)
+    assert payload["zmp_final"] == pytest.approx(hand.final, abs=1e-9)
+    assert hand.undershoot - 1e-7 < payload["undershoot"] <= hand.undershoot
     assert payload["theta2_peak"] > 2.5 * payload["theta1_peak"]
     assert len(payload["u_peak"]) == 2
-    # The transient is over before the inputs reverse, within the first second.
-    assert 0.0 < payload["opposite_direction_until"] < min(payload["input_reversal_time"]) < 1.0
+    # The last grid sample below 0 is within 1 ms before the crossing; the first sample past
+    # each reversal within 1 ms after it. The transient is over before the inputs reverse.
+    end = hand_built_loop.last_negative()
+    assert end - 1e-3 < payload["opposite_direction_until"] <= end
+    for got, want in zip(payload["input_reversal_time"], hand_built_loop.input_reversals(),
+                         strict=True):
+        assert want <= got < want + 1e-3
+    assert payload["opposite_direction_until"] < min(payload["input_reversal_time"])
 
 
 def test_simulate_nonlinear_uses_the_control_rate_and_saturation(capsys, tmp_path):

@@ -119,9 +119,12 @@ def test_paper_transient_is_the_first_input_direction():
     assert initial_zmp_slope(design) < 0.0
     # u1 starts forward, u2 backward; both reverse before the ZMP is far along.
     assert result.u[100, 0] > 0.0 and result.u[100, 1] < 0.0
+    # The first sample past each sign change of the hand-built loop's inputs (0.7664 s,
+    # 0.7656 s), on this 0.1 ms grid.
     reversal = input_reversal_time(result.t, result.u, 0)
-    assert 0.4 < reversal < 1.0
-    assert input_reversal_time(result.t, result.u, 1) == pytest.approx(reversal, abs=0.05)
+    hand = hand_built_loop.input_reversals()
+    assert hand[0] <= reversal < hand[0] + 1e-4
+    assert hand[1] <= input_reversal_time(result.t, result.u, 1) < hand[1] + 1e-4
     below = result.t[result.p < 0.0]
     assert below.max() < reversal
 
@@ -161,8 +164,11 @@ def test_discretization_report_is_first_order_in_the_period():
     # crossing of the hand-built loop (1.8439 s).
     hand = hand_built_loop.step_figures(step=0.1, duration=6.0, dt=1e-4)
     assert hand.rise_time <= base["rise_time"] < hand.rise_time + 1e-3
+    # The nonlinear plant's p(6 s) is still 1.03e-5 m past the step (hand-built continuous loop
+    # on the exact ZMP); the sampled designs approach it at first order: 2.9e-4 m·Hz / rate.
+    _, exact = hand_built_loop.nonlinear_step(step=0.1, duration=6.0)
     for r in rows:
-        assert r.nonlinear["zmp_final"] == pytest.approx(0.1, abs=5e-4)
+        assert abs(r.nonlinear["zmp_final"] - exact[-1]) <= 4e-4 / r.rate_hz
 
 
 def test_physics_rate_is_a_multiple_of_the_control_rate():
