@@ -10,6 +10,7 @@ import subprocess
 import sys
 from pathlib import Path
 
+import hand_built_loop
 import numpy as np
 import pytest
 
@@ -71,8 +72,8 @@ def test_design_rates_report_shrinks_with_the_period(capsys):
     changes = [r["gain_change"] for r in rates]
     assert changes[0] / changes[1] == pytest.approx(2.0, rel=0.05)
     assert changes[0] / changes[3] == pytest.approx(10.0, rel=0.05)
-    for r in rates:
-        assert r["sampled_nonlinear"]["zmp_final"] == pytest.approx(0.1, abs=1e-3)
+    for r in rates:  # settled to within 1e-8 m after the 10 s run
+        assert r["sampled_nonlinear"]["zmp_final"] == pytest.approx(0.1, abs=1e-6)
 
 
 def test_simulate_json_defaults(capsys):
@@ -81,12 +82,22 @@ def test_simulate_json_defaults(capsys):
                 "theta2_peak", "u_peak"):
         assert key in payload
     assert payload["plant"] == "linear" and payload["controller"] == "continuous"
-    assert payload["zmp_final"] == pytest.approx(0.1, abs=1e-3)
-    assert 0.0 < payload["undershoot"] < 0.02
+    # Against the loop built without zmp_balance (test/analysis/hand_built_loop.py), read on
+    # the 1 ms grid: p(5 s) = 0.099983 m, 13.735 mm undershoot (the grid sees it at most 1e-7 m
+    # short), p < 0 until 0.4254 s, the inputs reverse at 0.7664 s and 0.7656 s.
+    hand = hand_built_loop.step_figures(step=0.1, duration=5.0)
+    assert payload["zmp_final"] == pytest.approx(hand.final, abs=1e-9)
+    assert hand.undershoot - 1e-7 < payload["undershoot"] <= hand.undershoot
     assert payload["theta2_peak"] > 2.5 * payload["theta1_peak"]
     assert len(payload["u_peak"]) == 2
-    # The transient is over before the inputs reverse, within the first second.
-    assert 0.0 < payload["opposite_direction_until"] < min(payload["input_reversal_time"]) < 1.0
+    # The last grid sample below 0 is within 1 ms before the crossing; the first sample past
+    # each reversal within 1 ms after it. The transient is over before the inputs reverse.
+    end = hand_built_loop.last_negative()
+    assert end - 1e-3 < payload["opposite_direction_until"] <= end
+    for got, want in zip(payload["input_reversal_time"], hand_built_loop.input_reversals(),
+                         strict=True):
+        assert want <= got < want + 1e-3
+    assert payload["opposite_direction_until"] < min(payload["input_reversal_time"])
 
 
 def test_simulate_nonlinear_uses_the_control_rate_and_saturation(capsys, tmp_path):
@@ -206,3 +217,80 @@ def test_json_stdout_is_only_json_in_a_real_process():
     assert result.returncode == 0, result.stderr
     payload = json.loads(result.stdout)
     assert payload["zmp_final"] == pytest.approx(0.1, abs=1e-3)
+
+
+@pytest.mark.parametrize(("args", "needles"), [
+    # The MemoryError traceback of issue 8: 1e12 samples asked of numpy.
+    (["simulate", "--duration", "1e9"], ["--duration", "'1e9'", "600 s", "samples"]),
+    (["simulate", "--duration", "0.0001"], ["--duration", "'0.0001'", ">= 0.001 s"]),
+    (["simulate", "--rate", "1e6"], ["--rate", "'1e6'", "2000 Hz", "DDS"]),
+    (["simulate", "--plant", "nonlinear", "--rate", "0.5"], ["--rate", "'0.5'", ">= 1 Hz"]),
+    (["design", "--rate", "3000"], ["--rate", "'3000'", "2000 Hz"]),
+    (["design", "--rates", "100,5000"], ["--rates", "'5000'", "2000 Hz"]),
+    (["design", "--rates", ",".join(["100"] * 21)], ["--rates", "21 rates", "bound 20"]),
+    (["waterbed", "--omega-max", "1e300", "--s-band-db", "-1", "--length", "1"],
+     ["--omega-max", "'1e300'", "6283.19 rad/s", "Nyquist"]),
+    (["waterbed", "--omega-max", "0", "--s-band-db", "-1", "--length", "1"],
+     ["--omega-max", "'0'", "> 0 rad/s"]),
+])
+def test_arguments_that_size_a_computation_are_bounded(args, needles):
+    result = run_cli(*args, "--json")
+    assert result.returncode == 2, result.stderr
+    assert result.stdout == ""
+    lines = result.stderr.strip().splitlines()
+    assert len(lines) == 1 and "Traceback" not in result.stderr, result.stderr
+    for needle in needles:
+        assert needle in lines[0]
+
+
+def test_the_bounds_themselves_are_accepted_and_fit_the_simulation(capsys):
+    from zmp_balance.analysis import cli
+    from zmp_balance.analysis.comparison import physics_rate_for
+    from zmp_balance.analysis.simulation import MAX_SAMPLES
+
+    parser = cli._parser()
+    assert parser.parse_args(["simulate", "--duration", "600", "--rate", "2000"]).duration == 600
+    assert parser.parse_args(["simulate", "--duration", "0.001", "--rate", "1"]).rate == 1.0
+    assert parser.parse_args(["design", "--rates", ",".join(["2000"] * 20)]).rates == [2000] * 20
+    # The longest run at the fastest rate (and on the 1 ms grid) stays within the library's
+    # sample bound, so no accepted command line reaches its ValueError.
+    low, high = cli.RATE_BOUNDS_HZ
+    for rate in (low, high):
+        assert cli.DURATION_BOUNDS_S[1] * physics_rate_for(rate) <= MAX_SAMPLES
+    assert cli.DURATION_BOUNDS_S[1] / 1e-3 <= MAX_SAMPLES
+    payload = run_json(capsys, "waterbed", "--omega-max", f"{cli.OMEGA_MAX_BOUND!r}",
+                       "--s-band-db", "-1", "--length", "1")
+    assert math.isfinite(payload["s_inf_lower_bound_db"])
+
+
+@pytest.mark.parametrize(("args", "needles"), [
+    # The model's sizes: these were OverflowError and slycot tracebacks.
+    (["zeros", "--model", "two-mass", "--l1", "1e300"], ["--l1", "'1e300'", "100 m"]),
+    (["zeros", "--model", "two-mass", "--l2", "1e300"], ["--l2", "'1e300'", "100 m"]),
+    (["zeros", "--model", "one-mass", "--length", "1e-300"], ["--length", "'1e-300'", "0.001 m"]),
+    (["zeros", "--model", "two-mass", "--m1", "1e308"], ["--m1", "'1e308'", "10000 kg"]),
+    (["waterbed", "--omega-max", "10", "--s-band-db", "-1", "--length", "1", "--g", "1e300"],
+     ["--g", "'1e300'", "100 m/s^2"]),
+])
+def test_the_model_sizes_are_bounded(capsys, args, needles):
+    assert main([*args, "--json"]) == 2
+    out, err = capsys.readouterr()
+    lines = err.strip().splitlines()
+    assert out == "" and len(lines) == 1
+    for needle in needles:
+        assert needle in lines[0]
+
+
+@pytest.mark.parametrize("corner", [(1e-3, 1e4, 1e-3, 100.0, 0.1), (1e4, 1e-3, 100.0, 0.0, 100.0),
+                                    (1e-3, 1e-3, 100.0, 1e-3, 0.1), (1e4, 1e4, 1e-3, 0.0, 100.0)])
+def test_the_model_size_bounds_are_computable(capsys, corner):
+    m1, m2, l1, l2, g = (repr(x) for x in corner)
+    payload = run_json(capsys, "zeros", "--model", "two-mass", "--m1", m1, "--m2", m2,
+                       "--l1", l1, "--l2", l2, "--g", g)
+    if corner[3] == 0.0:  # the one-mass limit: zeros ±√(g/l1)
+        q = math.sqrt(corner[4] / corner[2])
+        assert np.array(payload["zeros"]) == pytest.approx(np.array([[-q, 0.0], [q, 0.0]]),
+                                                           rel=1e-6)
+    one = run_json(capsys, "zeros", "--model", "one-mass", "--length", l1, "--g", g)
+    q = math.sqrt(corner[4] / corner[2])
+    assert np.array(one["zeros"]) == pytest.approx(np.array([[-q, 0.0], [q, 0.0]]), rel=1e-6)

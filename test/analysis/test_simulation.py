@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import math
 
+import control
+import hand_built_loop
 import numpy as np
 import pytest
 import scipy.integrate
@@ -19,11 +21,18 @@ from zmp_balance.control.model import linear_zmp
 from zmp_balance.params import RobotParameters
 
 ROBOT = RobotParameters()
+DT = 1e-3  # simulate_linear's default output grid [s]
 
 
 @pytest.fixture(scope="module")
 def design():
     return two_mass_servo_design()
+
+
+@pytest.fixture(scope="module")
+def hand():
+    """Rise, settling and undershoot of the paper's loop built without zmp_balance."""
+    return hand_built_loop.step_figures(step=0.1, duration=10.0, dt=DT / 10)
 
 
 @pytest.fixture(scope="module")
@@ -59,12 +68,24 @@ def test_steady_state_tracks_the_reference_and_straightens_the_upper_body(design
     assert np.max(np.abs(result.dtheta[-1])) < 1e-5
 
 
-def test_fig7_quick_tracking(fig7):
+def test_fig7_response_is_the_hand_built_loop_s(fig7):
+    # The whole p(t) against python-control's step response of a loop built without
+    # zmp_balance (matrices of eq. 7 by hand, lqr with the cross weight): any wrong model, cost
+    # or gain shows here, not only in the figures below.
+    t = fig7.t[::10]
+    hand = 0.1 * np.asarray(control.step_response(hand_built_loop.closed_loop(), T=t).outputs)
+    assert np.max(np.abs(fig7.p[::10] - hand.reshape(-1))) < 1e-9
+
+
+def test_fig7_quick_tracking(fig7, hand):
     m = fig7.metrics
     assert m is not None
-    assert 0.5 < m.rise_time < 3.0
-    assert m.settling_time < 4.0
-    assert m.zmp_final == pytest.approx(0.1, abs=1e-4)
+    # The metrics are read on the 1 ms grid: the first sample at or past 90 % comes at most one
+    # sample after the true crossing, the last sample outside ±2 % at most one before the
+    # true last exit (1.8439 s and 2.6195 s for the paper's loop).
+    assert hand.rise_time <= m.rise_time < hand.rise_time + DT
+    assert hand.settling_time - DT < m.settling_time <= hand.settling_time
+    assert m.zmp_final == pytest.approx(hand.final, abs=1e-9)
 
 
 def test_fig7_large_upper_body_motion(fig7):
@@ -75,19 +96,45 @@ def test_fig7_large_upper_body_motion(fig7):
     assert m.u_peak[1] > 2.5 * m.u_peak[0]
 
 
-def test_fig7_brief_opposite_direction_transient(fig7):
+def test_fig7_brief_opposite_direction_transient(fig7, hand):
     m = fig7.metrics
+    # 13.735 mm. The grid's largest dip is within DT/2 of the true one, where p' = 0 and
+    # p'' ≈ 0.66 m/s²: at most ½ p'' (DT/2)² ≈ 1e-7 m shallower, never deeper.
+    assert hand.undershoot - 1e-7 < m.undershoot <= hand.undershoot
     assert 0.0 < m.undershoot < 0.2 * 0.1  # present but small
     negative = fig7.t[fig7.p < 0.0]
     assert negative.size and negative.max() < 1.0  # over within the first second
     assert np.all(fig7.p[fig7.t >= 1.0] > 0.0)
 
 
-def test_sampled_linear_plant_converges_to_the_continuous_simulation(design, fig7):
+def _sampled_error(design, reference_p, zmp_model, rate):
+    """max |p| difference of the sampled loop at ``rate`` (physics at the same rate) from a
+    continuous-time reference on the 1 ms grid, and the sampled result."""
     sampled = simulate_sampled(design, ROBOT, Reference("step", 0.1), duration=10.0,
-                               rate_hz=1000.0, physics_rate_hz=1000.0, zmp_model="linear")
-    assert np.max(np.abs(sampled.p - fig7.p)) < 2e-3
-    assert sampled.metrics.undershoot == pytest.approx(fig7.metrics.undershoot, rel=0.02)
+                               rate_hz=rate, physics_rate_hz=rate, zmp_model=zmp_model)
+    every = round(rate / 1000.0)
+    return float(np.max(np.abs(sampled.p[::every] - reference_p))), sampled
+
+
+def test_sampled_linear_plant_converges_to_the_continuous_simulation(design, fig7):
+    # The sampled loop (command held over a period, the ZMP measured with the acceleration
+    # still in force) departs from the continuous one by O(h): 4e-5 m at 1 ms, half at 0.5 ms.
+    error_1k, sampled = _sampled_error(design, fig7.p, "linear", 1000.0)
+    error_2k, _ = _sampled_error(design, fig7.p, "linear", 2000.0)
+    assert error_1k < 5e-5
+    assert error_1k / error_2k == pytest.approx(2.0, rel=0.05)
+    # |min a − min b| <= max |a − b|: the undershoots can differ by no more than that.
+    assert abs(sampled.metrics.undershoot - fig7.metrics.undershoot) <= error_1k
+
+
+def test_sampled_nonlinear_plant_converges_to_a_hand_built_continuous_one(design):
+    # Reference: θ̈ = u = −K x with the exact ZMP of the two masses written out again and
+    # integrated by an adaptive RK (hand_built_loop.nonlinear_step). Again O(h).
+    _, exact = hand_built_loop.nonlinear_step(step=0.1, duration=10.0, dt=DT)
+    error_1k, _ = _sampled_error(design, exact, "nonlinear", 1000.0)
+    error_2k, _ = _sampled_error(design, exact, "nonlinear", 2000.0)
+    assert error_1k < 5e-5
+    assert error_1k / error_2k == pytest.approx(2.0, rel=0.05)
 
 
 def test_nonlinear_plant_is_linear_for_small_steps(design):
@@ -99,15 +146,30 @@ def test_nonlinear_plant_is_linear_for_small_steps(design):
     assert np.max(np.abs(nonlinear.p - linear.p)) / step < 2e-2
 
 
+@pytest.fixture(scope="module")
+def nonlinear_continuous():
+    """Figures of the continuous controller on the exact-ZMP plant, built by hand (1.690 s
+    rise, 3.070 s settling, 13.749 mm undershoot)."""
+    t, p = hand_built_loop.nonlinear_step(step=0.1, duration=12.0, dt=DT / 10)
+    return hand_built_loop.figures_of(t, p, 0.1)
+
+
 @pytest.mark.parametrize("rate", [100.0, 200.0, 500.0, 1000.0])
-def test_discrete_designs_track_on_the_nonlinear_plant(rate):
+def test_discrete_designs_track_on_the_nonlinear_plant(rate, nonlinear_continuous):
     design = two_mass_servo_design(ROBOT, rate_hz=rate)
     result = simulate_sampled(design, ROBOT, Reference("step", 0.1), duration=12.0,
                               rate_hz=rate, zmp_model="nonlinear", limits=(10.0, 30.0))
     m = result.metrics
-    assert m.zmp_final == pytest.approx(0.1, abs=1e-4)
+    assert m.zmp_final == pytest.approx(0.1, abs=1e-6)
     assert abs(m.theta2_final) < 1e-3
-    assert m.settling_time < 4.0
+    # The sampled design converges to the continuous one at first order in h = 1/rate
+    # (test_design); so do the figures: 26 ms of rise at 100 Hz, 2 ms at 1 kHz. Bound: 3 h
+    # plus the 1 ms grid the figures are read on; the undershoot moves by 8.5e-5 m at 100 Hz.
+    ref = nonlinear_continuous
+    h = 1.0 / rate
+    assert abs(m.rise_time - ref.rise_time) <= 3.0 * h + DT
+    assert abs(m.settling_time - ref.settling_time) <= 3.0 * h + DT
+    assert abs(m.undershoot - ref.undershoot) <= 0.01 * h
 
 
 def test_step_metrics_of_a_known_signal():
@@ -142,3 +204,14 @@ def test_ramp_and_sine_references(design):
         Reference("triangle")
     with pytest.raises(ValueError, match="duration"):
         simulate_linear(design, duration=0.0)
+
+
+def test_a_run_too_long_for_memory_is_refused_before_allocating(design):
+    from zmp_balance.analysis.simulation import MAX_SAMPLES
+
+    with pytest.raises(ValueError, match=r"duration = 1000000000.0 s: 1e\+12 samples"):
+        simulate_linear(design, duration=1e9)
+    sampled = two_mass_servo_design(ROBOT, rate_hz=500.0)
+    too_long = 1.001 * MAX_SAMPLES / 1000.0
+    with pytest.raises(ValueError, match="duration"):
+        simulate_sampled(sampled, ROBOT, duration=too_long, rate_hz=500.0)

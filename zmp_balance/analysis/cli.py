@@ -12,7 +12,10 @@ Subcommands (each takes ``--json``: one JSON object on stdout and nothing else):
 
 ``--params FILE`` reads the controller's ROS 2 parameter YAML (``controller: ros__parameters:``
 or ``/**:``). Bad input (missing file, unknown key, bad value, bad argument) exits with status 2
-and one line on stderr.
+and one line on stderr. Arguments that size a computation have bounds, each with its reason in
+the error: ``--rate`` and every ``--rates`` entry 1 to 2000 Hz, at most 20 ``--rates``,
+``--duration`` 0.001 to 600 s, ``--omega-max`` up to π × 2000 rad/s; the model's masses
+1 g to 10 t, lengths 1 mm to 100 m (``--l2`` from 0), ``--g`` 0.1 to 100 m/s².
 """
 
 from __future__ import annotations
@@ -85,9 +88,71 @@ def _finite_float(text: str) -> float:
     return value
 
 
+# Bounds of the arguments that size a computation, each with what a real loop or the memory
+# can honour. Without them --duration 1e9 asked numpy for 1e12 samples (MemoryError traceback).
+RATE_BOUNDS_HZ = (1.0, 2000.0)
+RATE_WHY = ("below 1 Hz one control period outlasts the whole step response (closed-loop poles "
+            "at 1-3 rad/s)",
+            "a control loop over DDS keeps its period up to about 2 kHz (docs/performance.md; "
+            "the controller's control_rate_hz has the same bound)")
+DURATION_BOUNDS_S = (1e-3, 600.0)
+DURATION_WHY = ("the output grid is 1 ms",
+                "600 s is 6e5 samples on the 1 ms grid (1.2e6 at 2 kHz, about 100 MB) and a ZMP "
+                "step settles within seconds")
+MAX_RATES = 20
+RATES_WHY = "each rate costs a design and two 10 s simulations (about a second each)"
+OMEGA_MAX_BOUND = math.pi * RATE_BOUNDS_HZ[1]
+OMEGA_WHY = ("", "no sampled loop shapes |S| above its Nyquist frequency, pi x 2 kHz for the "
+                 "fastest control loop")
+
+
+def _bounded_float(low: float, high: float, unit: str, why: tuple[str, str],
+                   low_open: bool = False):
+    """argparse type: a finite number in [low, high] (or (low, high] if ``low_open``); the
+    error names the value, the bound it breaks and why that bound is there (``why``: the
+    reasons for the low and the high bound)."""
+
+    def parse(text: str) -> float:
+        value = _finite_float(text)
+        if value > high:
+            raise argparse.ArgumentTypeError(f"{text!r} is above the bound {high:g} {unit}: "
+                                             f"{why[1]}")
+        if value < low or (low_open and value == low):
+            reason = f": {why[0]}" if why[0] else ""
+            raise argparse.ArgumentTypeError(
+                f"{text!r} must be {'>' if low_open else '>='} {low:g} {unit}{reason}")
+        return value
+
+    parse.__name__ = "number"
+    return parse
+
+
+# The model's sizes (zeros, waterbed): outside these, l², g l or √(g/l) leave the range the
+# zero computation handles (--l1 1e300 overflowed, --length 1e-300 broke slycot: tracebacks).
+MASS_BOUNDS_KG = (1e-3, 1e4)
+MASS_WHY = ("a point mass under 1 g is no body to balance", "10 t is beyond any walking robot")
+LENGTH_BOUNDS_M = (1e-3, 100.0)
+LENGTH_WHY = ("a link under 1 mm is no leg", "a link over 100 m is no robot standing on a foot")
+G_BOUNDS = (0.1, 100.0)
+G_WHY = ("below a small moon's gravity nothing stands on a foot",
+         "10 g is beyond any robot's structure")
+
+_rate = _bounded_float(*RATE_BOUNDS_HZ, "Hz", RATE_WHY)
+_duration = _bounded_float(*DURATION_BOUNDS_S, "s", DURATION_WHY)
+_omega_max = _bounded_float(0.0, OMEGA_MAX_BOUND, "rad/s", OMEGA_WHY, low_open=True)
+_mass = _bounded_float(*MASS_BOUNDS_KG, "kg", MASS_WHY)
+_length = _bounded_float(*LENGTH_BOUNDS_M, "m", LENGTH_WHY)
+_upper_length = _bounded_float(0.0, LENGTH_BOUNDS_M[1], "m", ("", LENGTH_WHY[1]))
+_gravity = _bounded_float(*G_BOUNDS, "m/s^2", G_WHY)
+
+
 def _rate_list(text: str) -> list[float]:
+    parts = [part.strip() for part in text.split(",") if part.strip()]
+    if len(parts) > MAX_RATES:
+        raise argparse.ArgumentTypeError(f"{len(parts)} rates in {text!r}, above the bound "
+                                         f"{MAX_RATES}: {RATES_WHY}")
     try:
-        rates = [_positive_float(part.strip()) for part in text.split(",") if part.strip()]
+        rates = [_rate(part) for part in parts]
     except argparse.ArgumentTypeError as error:
         raise argparse.ArgumentTypeError(f"rates: {error}") from None
     if not rates:
@@ -104,6 +169,13 @@ def _config(path: str | None):
 
 def _print_json(payload: dict[str, Any]) -> None:
     sys.stdout.write(json.dumps(_finite(payload), allow_nan=False) + "\n")
+
+
+def _settling(value: float | None, spec: str = ".3f") -> str:
+    """A settling time (or a difference of two) as text; None: the run ended unsettled."""
+    from zmp_balance.analysis.simulation import NOT_SETTLED
+
+    return NOT_SETTLED if value is None else format(value, spec)
 
 
 def _fmt(value: Any, unit: str = "", digits: int = 4) -> str:
@@ -177,15 +249,17 @@ def _print_design(payload: dict[str, Any], config) -> None:
     if report:
         base = report["continuous_linear"]
         print(f"\nsampled designs against the continuous one (0.1 m step; continuous, linear: "
-              f"rise {base['rise_time']:.3f} s, settling {base['settling_time']:.3f} s, "
+              f"rise {base['rise_time']:.3f} s, settling {_settling(base['settling_time'])}"
+              f"{' s' if base['settling_time'] is not None else ''}, "
               f"undershoot {base['undershoot'] * 1000:.2f} mm)")
         print(f"{'rate Hz':>8} {'|dK|/|K|':>9} {'d rise s':>9} {'d settle s':>10} "
               f"{'d under mm':>10} | nonlinear: {'rise s':>7} {'settle s':>8} {'under mm':>8}")
         for row in report["rates"]:
             nl = row["sampled_nonlinear"]
             print(f"{row['rate_hz']:8g} {row['gain_change']:9.4f} {row['d_rise_time']:+9.3f} "
-                  f"{row['d_settling_time']:+10.3f} {row['d_undershoot'] * 1000:+10.4f} | "
-                  f"{'':10} {nl['rise_time']:7.3f} {nl['settling_time']:8.3f} "
+                  f"{_settling(row['d_settling_time'], '+.3f'):>10} "
+                  f"{row['d_undershoot'] * 1000:+10.4f} | "
+                  f"{'':10} {nl['rise_time']:7.3f} {_settling(nl['settling_time']):>8} "
                   f"{nl['undershoot'] * 1000:8.2f}")
 
 
@@ -252,7 +326,10 @@ def _cmd_simulate(args: argparse.Namespace) -> dict[str, Any]:
                           ("undershoot", "m"), ("theta1_peak", "rad"), ("theta2_peak", "rad"),
                           ("theta2_final", "rad"), ("opposite_direction_until", "s"),
                           ("tracking_error_max", "m"), ("tracking_error_rms", "m")):
-            if key in payload:
+            if key == "settling_time" and result.metrics is not None:
+                value = payload[key]  # a step: None means it has not settled in this run
+                print(f"  {key:24s} {_settling(value)}{' s' if value is not None else ''}")
+            elif key in payload:
                 print(f"  {key:24s} {_fmt(payload[key], unit)}")
         print(f"  {'u_peak':24s} [{_fmt(payload['u_peak'][0])}, {_fmt(payload['u_peak'][1])}] "
               f"rad/s^2")
@@ -436,7 +513,8 @@ def _cmd_compare(args: argparse.Namespace) -> dict[str, Any]:
         for r in rows:
             zeros = ", ".join(f"{z:.3f}" for z in r.rhp_zeros) or "none"
             print(f"{r.model:9} {r.tuning:18} {r.undershoot * 1000:13.3f} "
-                  f"{_fmt(r.rise_time):>7} {r.settling_time:8.3f} {r.bound_one_mass * 1000:9.4f} "
+                  f"{_fmt(r.rise_time):>7} {_settling(r.settling_time):>8} "
+                  f"{r.bound_one_mass * 1000:9.4f} "
                   f"{r.bound_ratio:9.3g} {r.theta2_peak:9.3f} {zeros:>15}")
         if args.plot:
             print(f"plot: {payload['plot']}")
@@ -481,23 +559,25 @@ def _parser() -> _Parser:
     sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
 
     p = sub.add_parser("design", parents=[common, params], help="LQ servo gain (eq. 10-12)")
-    p.add_argument("--rate", type=_positive_float, metavar="HZ",
-                   help="sampled (discrete) design at this control rate; default continuous")
+    p.add_argument("--rate", type=_rate, metavar="HZ",
+                   help="sampled (discrete) design at this control rate (1 to 2000 Hz); "
+                        "default continuous")
     p.add_argument("--rates", type=_rate_list, metavar="HZ,HZ,...",
                    help="also report how gain and step response move from the continuous design "
-                        "at these rates (e.g. 100,200,500,1000)")
+                        "at these rates (e.g. 100,200,500,1000; at most 20, each 1 to 2000 Hz)")
     p.set_defaults(handler=_cmd_design)
 
     p = sub.add_parser("simulate", parents=[common, params], help="closed-loop ZMP response")
     p.add_argument("--step", type=_finite_float, default=0.1, metavar="M",
                    help="reference amplitude [m] (slope [m/s] for a ramp); default 0.1")
-    p.add_argument("--duration", type=_positive_float, default=5.0, metavar="S",
-                   help="simulated time [s]; default 5")
+    p.add_argument("--duration", type=_duration, default=5.0, metavar="S",
+                   help="simulated time [s], 0.001 to 600; default 5")
     p.add_argument("--plant", choices=("linear", "nonlinear"), default="linear",
                    help="linear model (eq. 7) or nonlinear ZMP of the two point masses")
-    p.add_argument("--rate", type=_positive_float, metavar="HZ",
-                   help="sampled controller (discrete design) at this rate; default continuous "
-                        "for the linear plant, control_rate_hz for the nonlinear one")
+    p.add_argument("--rate", type=_rate, metavar="HZ",
+                   help="sampled controller (discrete design) at this rate, 1 to 2000 Hz; "
+                        "default continuous for the linear plant, control_rate_hz for the "
+                        "nonlinear one")
     p.add_argument("--reference", choices=("step", "ramp", "sine"), default="step")
     p.add_argument("--plot", metavar="FILE.png", help="draw Fig. 7 (a)-(d) to this PNG")
     p.set_defaults(handler=_cmd_simulate)
@@ -506,23 +586,23 @@ def _parser() -> _Parser:
     p.add_argument("--model", choices=("one-mass", "two-mass"))
     p.add_argument("--table", action="store_true",
                    help="the four cases of eq. (9): the paper's delta against ours")
-    p.add_argument("--m1", type=_positive_float, default=30.0, help="kg, default 30")
-    p.add_argument("--m2", type=_positive_float, default=40.0, help="kg, default 40")
-    p.add_argument("--l1", type=_positive_float, default=1.0, help="m, default 1")
-    p.add_argument("--l2", type=_finite_float, default=0.5, help="m (>= 0), default 0.5")
-    p.add_argument("--length", type=_positive_float, default=1.0,
+    p.add_argument("--m1", type=_mass, default=30.0, help="kg, default 30")
+    p.add_argument("--m2", type=_mass, default=40.0, help="kg, default 40")
+    p.add_argument("--l1", type=_length, default=1.0, help="m, default 1")
+    p.add_argument("--l2", type=_upper_length, default=0.5, help="m (>= 0), default 0.5")
+    p.add_argument("--length", type=_length, default=1.0,
                    help="one-mass pendulum length l [m], default 1")
-    p.add_argument("--g", type=_positive_float, default=9.81, help="m/s^2, default 9.81")
+    p.add_argument("--g", type=_gravity, default=9.81, help="m/s^2, default 9.81")
     p.set_defaults(handler=_cmd_zeros)
 
     p = sub.add_parser("waterbed", parents=[common], help="lower bound of ||S||inf (eq. 6)")
-    p.add_argument("--omega-max", type=_positive_float, required=True, metavar="W",
-                   help="end of the band [rad/s]")
+    p.add_argument("--omega-max", type=_omega_max, required=True, metavar="W",
+                   help="end of the band [rad/s], at most pi x 2000")
     p.add_argument("--s-band-db", type=_finite_float, required=True, metavar="DB",
                    help="peak of |S| on [0, omega_max] [dB], < 0")
-    p.add_argument("--length", type=_positive_float, required=True, metavar="L",
+    p.add_argument("--length", type=_length, required=True, metavar="L",
                    help="one-mass pendulum length [m]")
-    p.add_argument("--g", type=_positive_float, default=9.81, help="m/s^2, default 9.81")
+    p.add_argument("--g", type=_gravity, default=9.81, help="m/s^2, default 9.81")
     p.add_argument("--plot", metavar="FILE.png", help="draw Fig. 5 to this PNG")
     p.set_defaults(handler=_cmd_waterbed)
 

@@ -26,13 +26,28 @@ from zmp_balance.control.reference import ReferenceProfile
 from zmp_balance.params import RobotParameters
 
 __all__ = [
+    "MAX_SAMPLES",
     "Reference",
+    "NOT_SETTLED",
     "SimulationResult",
     "StepMetrics",
+    "format_settling",
     "simulate_linear",
     "simulate_sampled",
     "step_metrics",
 ]
+
+
+MAX_SAMPLES = 2_000_000
+"""Most samples one simulation stores (about 90 bytes each: 180 MB); beyond, ValueError names
+the duration instead of numpy failing with a MemoryError deep inside."""
+
+
+def _check_samples(samples: int, duration: float, step: str) -> int:
+    if samples > MAX_SAMPLES:
+        raise ValueError(f"duration = {duration!r} s: {samples:.3g} samples of {step}, above "
+                         f"the bound of {MAX_SAMPLES:.3g} that fit in memory")
+    return samples
 
 
 Reference = ReferenceProfile
@@ -48,20 +63,21 @@ class StepMetrics:
     """Step-response figures of the ZMP p [m, s, rad, rad/s²].
 
     rise_time: first time p reaches 90 % of the step (nan if never); settling_time: last time
-    |p − p_ref| exceeds 2 % of the step (0 if never); undershoot: largest excursion opposite to
-    the step (>= 0).
+    |p − p_ref| exceeds 2 % of the step (0 if never), None if the response is still outside
+    the ±2 % band (or not a number) at the end of the run: it has not settled, and the run's
+    length is no settling time; undershoot: largest excursion opposite to the step (>= 0).
     """
 
     zmp_final: float
     rise_time: float
-    settling_time: float
+    settling_time: float | None
     undershoot: float
     theta1_peak: float
     theta2_peak: float
     u_peak: tuple[float, ...]
     theta2_final: float
 
-    def as_dict(self) -> dict[str, float | list[float]]:
+    def as_dict(self) -> dict[str, float | list[float] | None]:
         return {"zmp_final": self.zmp_final, "rise_time": self.rise_time,
                 "settling_time": self.settling_time, "undershoot": self.undershoot,
                 "theta1_peak": self.theta1_peak, "theta2_peak": self.theta2_peak,
@@ -110,8 +126,15 @@ def step_metrics(t: np.ndarray, p: np.ndarray, theta: np.ndarray, u: np.ndarray,
     progress = (pa - initial) * direction
     reached = np.nonzero(progress >= 0.9 * abs(step))[0]
     rise = float(ta[reached[0]] - t0) if reached.size else math.nan
-    outside = np.nonzero(np.abs(pa - (initial + step)) > 0.02 * abs(step))[0]
-    settling = float(ta[outside[-1]] - t0) if outside.size else 0.0
+    # "not <=" so that a NaN sample counts as outside the band.
+    outside = np.nonzero(~(np.abs(pa - (initial + step)) <= 0.02 * abs(step)))[0]
+    settling: float | None
+    if not outside.size:
+        settling = 0.0
+    elif outside[-1] == pa.size - 1:
+        settling = None  # still outside when the run ends: no settling time to report
+    else:
+        settling = float(ta[outside[-1]] - t0)
     theta2 = theta[:, 1] if theta.shape[1] > 1 else np.zeros_like(t)
     return StepMetrics(
         zmp_final=float(p[-1]),
@@ -123,6 +146,14 @@ def step_metrics(t: np.ndarray, p: np.ndarray, theta: np.ndarray, u: np.ndarray,
         u_peak=tuple(float(x) for x in np.max(np.abs(u), axis=0)),
         theta2_final=float(theta2[-1]),
     )
+
+
+NOT_SETTLED = "not settled"
+
+
+def format_settling(settling_time: float | None, digits: int = 3) -> str:
+    """A settling time [s] as text with ``digits`` decimals, ``not settled`` for None."""
+    return NOT_SETTLED if settling_time is None else f"{settling_time:.{digits}f}"
 
 
 def _metrics_for(reference: ReferenceProfile, t, p, theta, u) -> StepMetrics | None:
@@ -150,7 +181,7 @@ def simulate_linear(design: LqDesign, reference: ReferenceProfile | None = None,
     big[:n, :n], big[:n, n:] = a_cl, e
     phi = scipy.linalg.expm(big * dt)
     ad, bd = phi[:n, :n], phi[:n, n]
-    steps = round(duration / dt)
+    steps = _check_samples(round(duration / dt), duration, f"dt = {dt:g} s")
     t = np.arange(steps + 1) * dt
     r = np.array([reference(ti) for ti in t])
     x = np.zeros((steps + 1, n))
@@ -190,7 +221,8 @@ def simulate_sampled(design: LqDesign, robot: RobotParameters,
         # Otherwise the controller would silently run at another rate than its gain's.
         raise ValueError(f"physics_rate_hz = {physics_rate_hz!r} must be a whole multiple of "
                          f"rate_hz = {rate_hz!r}")
-    steps = round(duration * physics_rate_hz)
+    steps = _check_samples(round(duration * physics_rate_hz), duration,
+                           f"1/physics_rate_hz = {h:g} s")
     controller = ServoController(design.K, limits)
     t = np.empty(steps + 1)
     x = np.empty((steps + 1, 6))
