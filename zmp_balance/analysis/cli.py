@@ -29,6 +29,8 @@ from typing import Any, NoReturn
 
 import numpy as np
 
+from zmp_balance.params import RATE_LIMITS_HZ
+
 __all__ = ["main"]
 
 PROG = "zmp_analysis"
@@ -90,11 +92,10 @@ def _finite_float(text: str) -> float:
 
 # Bounds of the arguments that size a computation, each with what a real loop or the memory
 # can honour. Without them --duration 1e9 asked numpy for 1e12 samples (MemoryError traceback).
-RATE_BOUNDS_HZ = (1.0, 2000.0)
+RATE_BOUNDS_HZ = (1.0, RATE_LIMITS_HZ["control_rate_hz"][0])
 RATE_WHY = ("below 1 Hz one control period outlasts the whole step response (closed-loop poles "
             "at 1-3 rad/s)",
-            "a control loop over DDS keeps its period up to about 2 kHz (docs/performance.md; "
-            "the controller's control_rate_hz has the same bound)")
+            RATE_LIMITS_HZ["control_rate_hz"][1] + " (the controller's control_rate_hz bound)")
 DURATION_BOUNDS_S = (1e-3, 600.0)
 DURATION_WHY = ("the output grid is 1 ms",
                 "600 s is 6e5 samples on the 1 ms grid (1.2e6 at 2 kHz, about 100 MB) and a ZMP "
