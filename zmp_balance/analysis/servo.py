@@ -25,6 +25,7 @@ from __future__ import annotations
 
 import argparse
 import math
+import random
 from dataclasses import dataclass
 
 import numpy as np
@@ -76,17 +77,23 @@ def simulate_servo_loop(design: str = "paper", interface: str = "position",
                         acceleration_limits: tuple[float, float] = (10.0, 30.0),
                         servo_acceleration_limits: tuple[float, float] = (50.0, 100.0),
                         robot: RobotParameters | None = None,
-                        input_weight: float = 1e-3, setpoint_weight: float = 0.0,
-                        interpolation: str = "linear") -> LoopResult:
+                        input_weight: float = 1.0, setpoint_weight: float = 0.0,
+                        interpolation: str = "linear", interpolation_period: float = 0.0,
+                        jitter: float = 0.0, seed: int = 0,
+                        design_bandwidth_hz: float | None = None) -> LoopResult:
     """One closed-loop run: a ``step`` [m] of p_ref at t = 0 (0: none) or a ``push`` [rad/s]
     of θ̇1 at t = 0.5 s. ``acceleration_limits`` bound the controller's u (and the
-    integrator), ``servo_acceleration_limits`` the drive (torque / inertia)."""
+    integrator), ``servo_acceleration_limits`` the drive (torque / inertia). ``jitter`` [s]:
+    each setpoint arrives a seeded uniform [0, jitter) after its period starts (on the physics
+    grid). ``design_bandwidth_hz``: the bandwidth the servo-aware design assumes (default: the
+    plant's), to measure what a wrong servo model costs."""
     if design not in DESIGNS:
         raise ValueError(f"design = {design!r}: must be one of {', '.join(DESIGNS)}")
     robot = robot or RobotParameters()
     config = _plant_config(robot, servo_acceleration_limits, physics_rate_hz)
     plant = ServoJointPlant(config, ServoConfig(interface, (bandwidth_hz, bandwidth_hz),
-                                                damping_ratio, interpolation))
+                                                damping_ratio, interpolation,
+                                                interpolation_period=interpolation_period))
     limits = InterfaceLimits(position=config.joint_position_limits,
                              acceleration=acceleration_limits)
     integrator = SetpointIntegrator(interface, limits, leak_time_constant)
@@ -94,7 +101,8 @@ def simulate_servo_loop(design: str = "paper", interface: str = "position",
         lq = two_mass_servo_design(robot, rate_hz=control_rate_hz)
         law = ServoController(lq.K, acceleration_limits)
     else:
-        lq, model = servo_aware_design(robot, interface, bandwidth_hz, damping_ratio,
+        assumed = bandwidth_hz if design_bandwidth_hz is None else design_bandwidth_hz
+        lq, model = servo_aware_design(robot, interface, assumed, damping_ratio,
                                        leak_time_constant, rate_hz=control_rate_hz,
                                        input_weight=input_weight,
                                        setpoint_weight=setpoint_weight)
@@ -113,6 +121,7 @@ def simulate_servo_loop(design: str = "paper", interface: str = "position",
     low, high = config.support_interval
     lo1, hi1, lo2, hi2 = config.joint_position_limits
     pushed = push == 0.0
+    rng = random.Random(seed)
     hit_limit = left_support = False
     for k in range(periods):
         now = k * dt
@@ -134,7 +143,11 @@ def simulate_servo_loop(design: str = "paper", interface: str = "position",
                 state = tuple(integrator.velocity)
             u1, u2, _ = aware.step(joints, state, sample.zmp, p_ref, dt if k else 0.0)
         sp = integrator.update(u1, u2, dt, joints)
-        plant.command(*sp.values, now)
+        arrival = now
+        if jitter:
+            arrival = now + rng.uniform(0.0, jitter)
+            plant.advance_to(arrival)
+        plant.command(*sp.values, arrival)
         t_log[k], th_log[k], u_log[k], s_log[k] = now, joints[:2], (u1, u2), sp.values
         p_log[k], r_log[k] = sample.zmp_true, p_ref
         if not math.isfinite(sample.zmp_true) or abs(sample.theta1) > 10.0:
@@ -177,7 +190,7 @@ def largest_push(design: str, interface: str, bandwidth_hz: float, high: float =
     return lo
 
 
-def lowest_bandwidth(design: str, interface: str, low: float = 0.5, high: float = 50.0,
+def lowest_bandwidth(design: str, interface: str, low: float = 0.1, high: float = 50.0,
                      rel: float = 0.05, **kw) -> float:
     """Lowest servo bandwidth [Hz] (to ``rel`` relative) at which the 0.1 m step balances
     (bisection on log f; nan if it fails at ``high``)."""

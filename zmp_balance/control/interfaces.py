@@ -253,6 +253,7 @@ class SetpointIntegrator:
                 clipped = clipped or self.interface == "position"
             if (r_new >= high and w_new > 0.0) or (r_new <= low and w_new < 0.0):
                 w_new = 0.0  # held at a limit: no velocity setpoint winding up outward
+                clipped = clipped or self.interface == "velocity"
             if self.interface == "velocity":
                 joint = r_new if meas is None else meas[j]
                 if (joint >= high and w_new > 0.0) or (joint <= low and w_new < 0.0):

@@ -130,7 +130,7 @@ def servo_model(robot: RobotParameters, interface: str, bandwidth_hz: float | Se
 
 
 def servo_aware_weights(model: ServoModel, base: LqWeights | None = None,
-                        input_weight: float = 1e-3, setpoint_weight: float = 0.0
+                        input_weight: float = 1.0, setpoint_weight: float = 0.0
                         ) -> LqWeights:
     """The paper's W, Q̃, R̃ carried over to x = [x_s, z, v] (see the module docstring)."""
     base = base or LqWeights()
@@ -167,7 +167,7 @@ def servo_aware_design(robot: RobotParameters | None = None, interface: str = "p
                        bandwidth_hz: float | Sequence[float] = 10.0,
                        damping_ratio: float = 0.7, leak_time_constant: float = 1.0,
                        weights: LqWeights | None = None, rate_hz: float | None = 500.0,
-                       input_weight: float = 1e-3, setpoint_weight: float = 0.0
+                       input_weight: float = 1.0, setpoint_weight: float = 0.0
                        ) -> tuple[LqDesign, ServoModel]:
     """The LQ servo on the servo model: (design, model). Continuous if ``rate_hz`` is None."""
     robot = robot or RobotParameters()

@@ -14,8 +14,8 @@ it sees its setpoint and its own joint only. Per joint (ω = 2π ``bandwidth_hz`
 inertia, rotor inertia through the gearbox included). The setpoint r(t) (or w(t)) the loop
 tracks is interpolated between arrivals as a drive does (``interpolation: linear``): a new
 setpoint s_k arriving at t_k starts a segment from the value in force at t_k to s_k, covered
-in the last arrival interval t_k − t_{k−1} (clamped to [h, ``max_interpolation_time``]), then
-held; the drive is thus one period behind, and irregular arrival turns into a wavy setpoint.
+in the last arrival interval t_k − t_{k−1} (clamped to [h, ``max_interpolation_time``]), or
+in a fixed ``interpolation_period`` (a drive's own sync cycle), then held; the drive is thus one period behind, and irregular arrival turns into a wavy setpoint.
 ``hold`` applies each setpoint at once.
 
 Each physics step h = 1/physics_rate_hz is split into ``substeps`` so that ω h_sub ≤ 0.05
@@ -46,13 +46,16 @@ SERVO_INTERFACES = ("acceleration", "velocity", "position")
 @dataclass(frozen=True)
 class ServoConfig:
     """The drives: ``interface``; ``bandwidth_hz`` [f1, f2] (ω = 2π f); ``damping_ratio`` ζ
-    of the position loop; ``interpolation`` linear | hold; ``max_interpolation_time`` [s]."""
+    of the position loop; ``interpolation`` linear | hold; ``max_interpolation_time`` [s];
+    ``interpolation_period`` [s]: a fixed segment length (the drive's own sync cycle), 0: the
+    last arrival interval."""
 
     interface: str = "position"
     bandwidth_hz: tuple[float, float] = (20.0, 20.0)
     damping_ratio: float = 0.7
     interpolation: str = "linear"
     max_interpolation_time: float = 0.05
+    interpolation_period: float = 0.0
 
     def __post_init__(self) -> None:
         if self.interface not in SERVO_INTERFACES:
@@ -82,6 +85,11 @@ class ServoConfig:
             raise ParameterError("servo.max_interpolation_time", self.max_interpolation_time,
                                  "must be > 0 s")
         object.__setattr__(self, "max_interpolation_time", t_max)
+        period = float(self.interpolation_period)
+        if not (math.isfinite(period) and 0.0 <= period <= t_max):
+            raise ParameterError("servo.interpolation_period", self.interpolation_period,
+                                 "must be in [0, max_interpolation_time] s (0: measured)")
+        object.__setattr__(self, "interpolation_period", period)
 
     @property
     def omega(self) -> tuple[float, float]:
@@ -153,6 +161,8 @@ class ServoJointPlant(PlantEngine):
         interval = now - self._last_arrival
         if cfg.interpolation == "hold" or not math.isfinite(interval):
             duration = 0.0
+        elif cfg.interpolation_period > 0.0:
+            duration = cfg.interpolation_period
         else:
             duration = min(max(interval, self.h), cfg.max_interpolation_time)
         for interp, value in zip(self._setpoints, (s1, s2), strict=True):
