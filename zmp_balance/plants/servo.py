@@ -19,7 +19,8 @@ in a fixed ``interpolation_period`` (a drive's own sync cycle), then held; the d
 ``hold`` applies each setpoint at once.
 
 Each physics step h = 1/physics_rate_hz is split into ``substeps`` so that ω h_sub ≤ 0.05
-(the loop is stiff at 50 Hz); in each, θ̈ is held (θ += h θ̇ + h²/2 θ̈, θ̇ += h θ̈). A joint
+(the loop is stiff at 50 Hz); in each, θ̈ is the servo law at the midpoint state (predicted
+half a substep ahead), held (θ += h θ̇ + h²/2 θ̈, θ̇ += h θ̈): second order. A joint
 at a ``joint_position_limits`` end stops there. The ZMP is ``model.nonlinear_zmp`` (or
 ``linear_zmp``) with the acceleration the servo produced. Command timeout: after
 ``command_timeout`` without a setpoint a position drive holds its last setpoint, a velocity
@@ -217,9 +218,15 @@ class ServoJointPlant(PlantEngine):
             if self.servo.interface == "acceleration":
                 a1, a2 = self.acceleration(self.dtheta1, self.dtheta2)
             else:
+                # Midpoint rule: the law at the state half a substep ahead, then held over
+                # the substep (second order in ω h_sub; θ̈ stays one number for the ZMP).
+                th1, th2, dth1, dth2 = self.theta1, self.theta2, self.dtheta1, self.dtheta2
                 s1, s2 = self.setpoint(t)
-                a1, a2 = self.joint_accelerations(self.theta1, self.theta2, self.dtheta1,
-                                                  self.dtheta2, s1, s2)
+                b1, b2 = self.joint_accelerations(th1, th2, dth1, dth2, s1, s2)
+                half = 0.5 * hs
+                s1, s2 = self.setpoint(t + half)
+                a1, a2 = self.joint_accelerations(th1 + half * dth1, th2 + half * dth2,
+                                                  dth1 + half * b1, dth2 + half * b2, s1, s2)
             if (self.theta1 >= hi1 and a1 > 0.0) or (self.theta1 <= lo1 and a1 < 0.0):
                 a1 = 0.0
             if (self.theta2 >= hi2 and a2 > 0.0) or (self.theta2 <= lo2 and a2 < 0.0):
