@@ -135,7 +135,7 @@ def test_the_law_is_minus_k_x_and_its_integrators_hold_while_saturated():
 
 
 def test_bad_model_parameters_are_one_parameter_error():
-    with pytest.raises(ParameterError, match="servo.bandwidth_hz"):
+    with pytest.raises(ParameterError, match=r"servo\.bandwidth_hz"):
         servo_model(ROBOT, "position", -1.0)
     with pytest.raises(ParameterError, match="command_interface"):
         servo_model(ROBOT, "acceleration", 10.0)

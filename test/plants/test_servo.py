@@ -147,11 +147,11 @@ def test_joints_stop_at_their_position_limits():
 
 
 def test_bad_servo_configuration_is_one_parameter_error():
-    with pytest.raises(ParameterError, match="servo.bandwidth_hz"):
+    with pytest.raises(ParameterError, match=r"servo\.bandwidth_hz"):
         ServoConfig("position", (0.0, 10.0))
     with pytest.raises(ParameterError, match="command_interface"):
         ServoConfig("effort")
-    with pytest.raises(ParameterError, match="servo.damping_ratio"):
+    with pytest.raises(ParameterError, match=r"servo\.damping_ratio"):
         ServoConfig("position", 10.0, math.nan)
-    with pytest.raises(ParameterError, match="servo.interpolation"):
+    with pytest.raises(ParameterError, match=r"servo\.interpolation"):
         ServoConfig("position", 10.0, 0.7, "cubic")

@@ -215,41 +215,49 @@ def _fmt(x: float, unit: str = "", digits: int = 2) -> str:
     return f"{x:.{digits}f}{unit}"
 
 
+def _yes(run: LoopResult) -> str:
+    return "yes" if run.balanced else "no"
+
+
 def table(bandwidths: tuple[float, ...] = (5.0, 10.0, 20.0, 50.0),
-          interfaces: tuple[str, ...] = ("velocity", "position"), pushes: bool = True) -> str:
-    """The markdown table of docs/command_interfaces.md."""
+          interfaces: tuple[str, ...] = ("velocity", "position"), pushes: bool = True,
+          jitter: float = 5e-4) -> str:
+    """The markdown tables of docs/command_interfaces.md."""
     rows = ["| interface | design | servo f [Hz] | balances | rise [s] | settling [s] | "
-            "undershoot [mm] | largest push Δθ̇1 [rad/s] |",
-            "| --- | --- | --- | --- | --- | --- | --- | --- |"]
+            "undershoot [mm] | largest push Δθ̇1 [rad/s] | balances with "
+            f"{1000 * jitter:g} ms jitter | servo model ×0.7 / ×1.4 |",
+            "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |"]
     ideal = simulate_servo_loop("paper", "acceleration", 1.0)
     m = ideal.metrics
     push = largest_push("paper", "acceleration", 1.0) if pushes else math.nan
-    rows.append(f"| acceleration (ideal) | paper | — | {'yes' if ideal.balanced else 'no'} | "
+    rows.append(f"| acceleration (ideal) | paper | — | {_yes(ideal)} | "
                 f"{_fmt(m.rise_time)} | {_fmt(m.settling_time)} | "
-                f"{_fmt(1000 * m.undershoot, digits=1)} | {_fmt(push)} |")
+                f"{_fmt(1000 * m.undershoot, digits=1)} | {_fmt(push)} | — | — |")
     for interface in interfaces:
         for design in DESIGNS:
             for f in bandwidths:
-                try:
-                    run = simulate_servo_loop(design, interface, f)
-                except Exception as error:  # a design that does not exist at this f
-                    rows.append(f"| {interface} | {design} | {f:g} | no design ({error}) | "
-                                "— | — | — | — |")
-                    continue
+                run = simulate_servo_loop(design, interface, f)
                 m = run.metrics
                 push = largest_push(design, interface, f) if pushes else math.nan
+                jittered = _yes(simulate_servo_loop(design, interface, f, jitter=jitter))
+                if design == "servo_aware":
+                    wrong = " / ".join(_yes(simulate_servo_loop(
+                        design, interface, f, design_bandwidth_hz=k * f)) for k in (0.7, 1.4))
+                else:
+                    wrong = "n/a (no servo model)"
                 rows.append(
-                    f"| {interface} | {design} | {f:g} | {'yes' if run.balanced else 'no'} | "
+                    f"| {interface} | {design} | {f:g} | {_yes(run)} | "
                     f"{_fmt(m.rise_time if m else math.nan)} | "
                     f"{_fmt(m.settling_time if m else math.nan)} | "
                     f"{_fmt(1000 * m.undershoot if m else math.nan, digits=1)} | "
-                    f"{_fmt(push)} |")
+                    f"{_fmt(push)} | {jittered} | {wrong} |")
     lows = ["", "| interface | design | lowest servo f that balances the step [Hz] |",
             "| --- | --- | --- |"]
     for interface in interfaces:
         for design in DESIGNS:
-            lows.append(f"| {interface} | {design} | "
-                        f"{_fmt(lowest_bandwidth(design, interface), digits=1)} |")
+            low = lowest_bandwidth(design, interface, low=0.1)
+            text = "≤ 0.1 (the search's lower end)" if low == 0.1 else _fmt(low, digits=2)
+            lows.append(f"| {interface} | {design} | {text} |")
     return "\n".join(rows + lows)
 
 

@@ -15,7 +15,8 @@ inertia, rotor inertia through the gearbox included). The setpoint r(t) (or w(t)
 tracks is interpolated between arrivals as a drive does (``interpolation: linear``): a new
 setpoint s_k arriving at t_k starts a segment from the value in force at t_k to s_k, covered
 in the last arrival interval t_k − t_{k−1} (clamped to [h, ``max_interpolation_time``]), or
-in a fixed ``interpolation_period`` (a drive's own sync cycle), then held; the drive is thus one period behind, and irregular arrival turns into a wavy setpoint.
+in a fixed ``interpolation_period`` (a drive's own sync cycle), then held; the drive is thus
+one period behind, and irregular arrival turns into a wavy setpoint.
 ``hold`` applies each setpoint at once.
 
 Each physics step h = 1/physics_rate_hz is split into ``substeps`` so that ω h_sub ≤ 0.05
