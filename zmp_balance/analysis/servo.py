@@ -76,6 +76,7 @@ def simulate_servo_loop(design: str = "paper", interface: str = "position",
                         leak_time_constant: float = 1.0,
                         acceleration_limits: tuple[float, float] = (10.0, 30.0),
                         servo_acceleration_limits: tuple[float, float] = (50.0, 100.0),
+                        velocity_limits: tuple[float, float] = (2.0, 4.0),
                         robot: RobotParameters | None = None,
                         input_weight: float = 1.0, setpoint_weight: float = 0.0,
                         interpolation: str = "linear", interpolation_period: float = 0.0,
@@ -83,7 +84,8 @@ def simulate_servo_loop(design: str = "paper", interface: str = "position",
                         design_bandwidth_hz: float | None = None) -> LoopResult:
     """One closed-loop run: a ``step`` [m] of p_ref at t = 0 (0: none) or a ``push`` [rad/s]
     of θ̇1 at t = 0.5 s. ``acceleration_limits`` bound the controller's u (and the
-    integrator), ``servo_acceleration_limits`` the drive (torque / inertia). ``jitter`` [s]:
+    integrator), ``servo_acceleration_limits`` the drive (torque / inertia),
+    ``velocity_limits`` the setpoints' velocity. ``jitter`` [s]:
     each setpoint arrives a seeded uniform [0, jitter) after its period starts (on the physics
     grid). ``design_bandwidth_hz``: the bandwidth the servo-aware design assumes (default: the
     plant's), to measure what a wrong servo model costs."""
@@ -94,7 +96,7 @@ def simulate_servo_loop(design: str = "paper", interface: str = "position",
     plant = ServoJointPlant(config, ServoConfig(interface, (bandwidth_hz, bandwidth_hz),
                                                 damping_ratio, interpolation,
                                                 interpolation_period=interpolation_period))
-    limits = InterfaceLimits(position=config.joint_position_limits,
+    limits = InterfaceLimits(position=config.joint_position_limits, velocity=velocity_limits,
                              acceleration=acceleration_limits)
     integrator = SetpointIntegrator(interface, limits, leak_time_constant)
     if design == "paper":
