@@ -9,6 +9,8 @@ Designs:
 
 * ``paper``: the paper's discrete LQ servo (eq. 7, 10-12) through
   :class:`~zmp_balance.control.law.ServoController`, its u integrated ("plain integration");
+* ``servo_inverse``: the same, with the servo's inverse on top of the integrated setpoint
+  (``SetpointIntegrator(servo_lead_hz=...)``: r + (2ζ/ω) w + a/ω², w + a/ω);
 * ``servo_aware``: :func:`~zmp_balance.control.servo_design.servo_aware_design` through
   :class:`~zmp_balance.control.servo_design.ServoAwareLaw` (it reads the integrator's state).
 
@@ -40,7 +42,7 @@ from zmp_balance.plants.servo import ServoConfig, ServoJointPlant
 
 __all__ = ["LoopResult", "largest_push", "lowest_bandwidth", "main", "simulate_servo_loop"]
 
-DESIGNS = ("paper", "servo_aware")
+DESIGNS = ("paper", "servo_inverse", "servo_aware")
 
 
 @dataclass
@@ -98,12 +100,13 @@ def simulate_servo_loop(design: str = "paper", interface: str = "position",
                                                 interpolation_period=interpolation_period))
     limits = InterfaceLimits(position=config.joint_position_limits, velocity=velocity_limits,
                              acceleration=acceleration_limits)
-    integrator = SetpointIntegrator(interface, limits, leak_time_constant)
-    if design == "paper":
+    assumed = bandwidth_hz if design_bandwidth_hz is None else design_bandwidth_hz
+    lead = (assumed, assumed) if design == "servo_inverse" and interface != "acceleration" else None
+    integrator = SetpointIntegrator(interface, limits, leak_time_constant, lead, damping_ratio)
+    if design in ("paper", "servo_inverse"):
         lq = two_mass_servo_design(robot, rate_hz=control_rate_hz)
         law = ServoController(lq.K, acceleration_limits)
     else:
-        assumed = bandwidth_hz if design_bandwidth_hz is None else design_bandwidth_hz
         lq, model = servo_aware_design(robot, interface, assumed, damping_ratio,
                                        leak_time_constant, rate_hz=control_rate_hz,
                                        input_weight=input_weight,
@@ -135,7 +138,7 @@ def simulate_servo_loop(design: str = "paper", interface: str = "position",
         p_ref = step if step else 0.0
         if k == 0:
             integrator.reinitialise(*joints)
-        if design == "paper":
+        if design != "servo_aware":
             out = law.step(*joints, sample.zmp, p_ref, dt if k else 0.0)
             u1, u2 = out.u1, out.u2
         else:
@@ -242,7 +245,7 @@ def table(bandwidths: tuple[float, ...] = (5.0, 10.0, 20.0, 50.0),
                 m = run.metrics
                 push = largest_push(design, interface, f) if pushes else math.nan
                 jittered = _yes(simulate_servo_loop(design, interface, f, jitter=jitter))
-                if design == "servo_aware":
+                if design != "paper":
                     wrong = " / ".join(_yes(simulate_servo_loop(
                         design, interface, f, design_bandwidth_hz=k * f)) for k in (0.7, 1.4))
                 else:

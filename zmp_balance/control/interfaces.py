@@ -33,6 +33,22 @@ acceleration limit plus the leak's (small, λ = dt/τ) share. Re-initialising at
 instead would jump r by the servo's tracking error e^r, which a stiff position servo turns
 into a torque spike of ω² e^r (the test shows both).
 
+Servo lead (``servo_lead_hz``: the drive's bandwidth f per joint, ω = 2π f, ζ =
+``servo_lead_damping``). The drive's closed loop G(s) = ω²/(s² + 2ζωs + ω²) (position) or
+ω/(s + ω) (velocity) makes the joint lag the integrated setpoint. Sending its inverse applied
+to the integrated trajectory,
+
+    r_cmd = r⁺ + (2ζ/ω) w⁺ + a/ω²,          w_cmd = w⁺ + a/ω,
+
+makes θ = G G⁻¹ θ_model = θ_model for a linear, unsaturated servo that matches its model: the
+loop sees the ideal θ̈ = u again (minus the drive's interpolation delay). A servo with
+ω ≠ ω̂ leaves θ/θ_model = (ω²/ω̂²)(s² + 2ζ̂ω̂s + ω̂²)/(s² + 2ζωs + ω²) (position), DC gain 1 and
+bounded at all frequencies, so a wrong model costs accuracy, not stability of the inner
+chain. The lead output obeys the same limits (position range, |Δr_cmd| ≤ v_max dt, |w_cmd| ≤
+v_max, the velocity guard at a position limit). Across a mode switch it steps by
+|Δa|/ω² ≤ 2 a_max/ω² (position): the servo's acceleration then steps by Δa, as an acceleration
+interface would; the bumpless bound above holds for the integrated setpoint (lead off).
+
 Drift. Without the leak (τ = ∞) the setpoint is the open-loop double integral of u: anything
 the joint does that θ̈ = u does not predict (servo lag, a push, friction, a joint stopped at a
 limit, a clipped command) stays in e^w and e^r for good: a constant unmodelled acceleration δ
@@ -153,6 +169,8 @@ class SetpointIntegrator:
     interface: str
     limits: InterfaceLimits = field(default_factory=InterfaceLimits)
     leak_time_constant: float = 1.0
+    servo_lead_hz: tuple[float, float] | None = None
+    servo_lead_damping: float = 0.7
     position: list[float] = field(default_factory=lambda: [0.0, 0.0])
     velocity: list[float] = field(default_factory=lambda: [0.0, 0.0])
     initialised: bool = False
@@ -167,6 +185,26 @@ class SetpointIntegrator:
             raise ParameterError("setpoint_leak_time_constant", self.leak_time_constant,
                                  "must be > 0 s (inf: no leak)")
         self.leak_time_constant = tau
+        self._lead = None
+        if self.servo_lead_hz is not None:
+            try:
+                f1, f2 = (float(x) for x in self.servo_lead_hz)
+            except (TypeError, ValueError):
+                raise ParameterError("servo.bandwidth_hz", self.servo_lead_hz,
+                                     "must be two numbers [joint1, joint2] in Hz") from None
+            zeta = float(self.servo_lead_damping)
+            if not all(math.isfinite(f) and f > 0.0 for f in (f1, f2)):
+                raise ParameterError("servo.bandwidth_hz", self.servo_lead_hz,
+                                     "every bandwidth must be finite and > 0 Hz")
+            if not (math.isfinite(zeta) and zeta > 0.0):
+                raise ParameterError("servo.damping_ratio", self.servo_lead_damping,
+                                     "must be > 0")
+            omegas = (2.0 * math.pi * f1, 2.0 * math.pi * f2)
+            if self.interface == "position":  # r_cmd = r + (2ζ/ω) w + a/ω²
+                self._lead = tuple((2.0 * zeta / w, 1.0 / (w * w)) for w in omegas)
+            elif self.interface == "velocity":  # w_cmd = w + a/ω
+                self._lead = tuple((0.0, 1.0 / w) for w in omegas)
+        self._sent = [math.nan, math.nan]
 
     # -- (re)start -----------------------------------------------------------------------
 
@@ -184,6 +222,7 @@ class SetpointIntegrator:
             self.position[j] = _clip(float(values[j]), low, high)
             self.velocity[j] = _clip(float(values[2 + j]), -vmax, vmax)
         self.initialised = True
+        self._sent = list(self.position if self.interface == "position" else self.velocity)
         self.counters.reinitialised += 1
         return True
 
@@ -268,8 +307,34 @@ class SetpointIntegrator:
             self.position[j], self.velocity[j] = r_new, w_new
             if self.interface == "acceleration":
                 out[j] = a
-            elif self.interface == "velocity":
-                out[j] = w_new
-            else:
-                out[j] = r_new
+                continue
+            value = r_new if self.interface == "position" else w_new
+            if self._lead is not None:
+                value, lead_clipped = self._with_lead(j, value, w_new, a, dt, meas)
+                clipped = clipped or lead_clipped
+            out[j] = value
+            self._sent[j] = value
         return Setpoint(self.interface, (out[0], out[1]), clipped)
+
+    def _with_lead(self, j: int, value: float, w: float, a: float, dt: float,
+                   meas: tuple[float, ...] | None) -> tuple[float, bool]:
+        """The servo inverse on top of the integrated setpoint, then the same limits."""
+        c1, c2 = self._lead[j]
+        lead = value + c1 * w + c2 * a
+        if not math.isfinite(lead):
+            return value, True
+        vmax = self.limits.velocity[j]
+        low, high = self.limits.position_range(j)
+        before = lead
+        if self.interface == "position":
+            prev = self._sent[j] if math.isfinite(self._sent[j]) else value
+            lead = _clip(lead, prev - vmax * dt, prev + vmax * dt)
+            lead = _clip(lead, low, high)
+        else:
+            lead = _clip(lead, -vmax, vmax)
+            joint = self.position[j] if meas is None else meas[j]
+            if (joint >= high and lead > 0.0) or (joint <= low and lead < 0.0):
+                lead = 0.0
+        if lead != before:
+            self.counters.velocity_clipped += 1
+        return lead, lead != before
