@@ -218,3 +218,52 @@ def test_re_initialising_at_the_switch_would_jump_the_position_setpoint():
     assert e_r > 1e-5  # the 20 Hz servo lags its setpoint after the push
     bound = 2 * DT * DT * LIMITS.acceleration[j] + DT / tau * (DT * 1.0 + 2 * e_r)
     assert abs(second) > 2 * bound
+
+
+def test_the_servo_lead_sends_the_servo_inverse_of_the_integrated_setpoint():
+    f, zeta = 8.0, 0.6
+    w = 2 * math.pi * f
+    state = (0.01, -0.02, 0.0, 0.0)  # at rest: the first lead stays inside v_max dt
+    u = (1.5, -2.5)
+    plain = make("position", state=state)
+    lead = SetpointIntegrator("position", LIMITS, math.inf, (f, f), zeta)
+    lead.reinitialise(*state)
+    vel = SetpointIntegrator("velocity", LIMITS, math.inf, (f, f), zeta)
+    vel.reinitialise(*state)
+    for _ in range(3):
+        sp_plain = plain.update(*u, DT)
+        sp_lead = lead.update(*u, DT)
+        sp_vel = vel.update(*u, DT)
+        for j in range(2):
+            # G⁻¹ of w²/(s² + 2ζws + w²) on the integrated trajectory; of w/(s + w) for w.
+            r, v = plain.position[j], plain.velocity[j]
+            assert sp_lead.values[j] == pytest.approx(r + 2 * zeta / w * v + u[j] / w**2,
+                                                      abs=1e-15)
+            assert sp_vel.values[j] == pytest.approx(v + u[j] / w, abs=1e-15)
+            assert sp_plain.values[j] == r
+    assert lead.position == plain.position  # the lead is on the output only
+
+
+@pytest.mark.parametrize("interface", ["velocity", "position"])
+def test_a_setpoint_with_servo_lead_never_leaves_its_limits(interface):
+    rng = random.Random(7)
+    integ = SetpointIntegrator(interface, LIMITS, 1.0, (0.5, 2.0), 0.7)  # slow: big leads
+    integ.reinitialise(0.45, -1.4, 1.9, -3.9)
+    previous = list(integ.position if interface == "position" else integ.velocity)
+    for _ in range(3000):
+        u = [rng.choice(BAD) if rng.random() < 0.3 else rng.uniform(-60, 60) for _ in range(2)]
+        dt = rng.choice([DT, DT, 0.0, 0.5, math.nan])
+        measured = [rng.uniform(-2, 2) for _ in range(4)]
+        sp = integ.update(u[0], u[1], dt, measured)
+        for j in range(2):
+            value = sp.values[j]
+            assert math.isfinite(value)
+            vmax = LIMITS.velocity[j]
+            if interface == "position":
+                low, high = LIMITS.position_range(j)
+                assert low <= value <= high
+                step_dt = dt if math.isfinite(dt) else 0.0
+                assert abs(value - previous[j]) <= vmax * step_dt + 1e-12
+            else:
+                assert -vmax <= value <= vmax
+            previous[j] = value
