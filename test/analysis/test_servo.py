@@ -1,6 +1,7 @@
 """The balance loop through servo joints, closed in simulated time: each interface balances the
 0.1 m step, the loop tends to the ideal acceleration loop as the servo stiffens (at the rate the
-servo's lag predicts), and a slow position servo needs the servo-aware design."""
+servo's lag predicts), the servo lead gives the ideal loop back, and a slow position servo needs
+a design that knows the servo."""
 
 from __future__ import annotations
 
@@ -13,7 +14,7 @@ from zmp_balance.control.design import two_mass_servo_design
 from zmp_balance.params import RobotParameters
 
 
-@pytest.mark.parametrize("design", ["paper", "servo_aware"])
+@pytest.mark.parametrize("design", ["paper", "servo_inverse", "servo_aware"])
 @pytest.mark.parametrize("interface", ["velocity", "position"])
 def test_each_interface_balances_the_step_against_the_servo_plant(interface, design):
     run = simulate_servo_loop(design, interface, 10.0)
@@ -48,12 +49,29 @@ def test_the_loop_tends_to_the_ideal_one_as_the_servo_stiffens(interface, ideal_
     assert 5.0 * 0.7 < gap[10.0] / gap[50.0] < 5.0 * 1.3
 
 
-def test_a_slow_position_servo_needs_the_servo_aware_design():
-    paper = simulate_servo_loop("paper", "position", 1.0)
-    aware = simulate_servo_loop("servo_aware", "position", 1.0)
-    assert not paper.balanced
-    assert aware.balanced
-    assert aware.metrics.settling_time < 3.5
+@pytest.mark.parametrize("interface", ["velocity", "position"])
+def test_the_servo_lead_gives_back_the_ideal_loop_and_tolerates_a_wrong_servo_model(
+        interface, ideal_p):
+    """G G⁻¹ = 1: with the servo's inverse sent, the joint follows the integrated trajectory,
+    so the ZMP is the ideal loop's up to the drive's one-period interpolation delay; a servo
+    model 30 % off leaves a gap, smaller than plain integration's."""
+    floor = np.abs(simulate_servo_loop("paper", "acceleration", 1.0).p - ideal_p).max()
+    for f in (1.0, 5.0):
+        gap = np.abs(simulate_servo_loop("servo_inverse", interface, f).p - ideal_p).max()
+        assert gap - floor < 1e-4  # measured 2-4e-5 m; plain integration: 3-37 mm
+    plain = np.abs(simulate_servo_loop("paper", interface, 5.0).p - ideal_p).max()
+    for assumed in (3.5, 7.0):
+        run = simulate_servo_loop("servo_inverse", interface, 5.0, design_bandwidth_hz=assumed)
+        assert run.balanced
+        assert np.abs(run.p - ideal_p).max() < 0.6 * plain
+
+
+@pytest.mark.parametrize("design", ["servo_inverse", "servo_aware"])
+def test_a_slow_position_servo_needs_a_design_that_knows_the_servo(design):
+    assert not simulate_servo_loop("paper", "position", 1.0).balanced
+    run = simulate_servo_loop(design, "position", 1.0)
+    assert run.balanced
+    assert run.metrics.settling_time < 3.5
 
 
 @pytest.mark.parametrize("interface", ["velocity", "position"])
