@@ -18,7 +18,7 @@ Figures: the 0.1 m step's rise, settling and undershoot (``step_metrics``); *bal
 true ZMP never leaves ``support_interval`` (a real foot would tip), no joint reaches a position
 limit, and the ZMP ends within 2 % of the step; the largest push recovered: a velocity impulse
 Δθ̇1 [rad/s] at t = 0.5 s with p_ref = 0, recovered when the ZMP stays in the support interval,
-no joint hits a limit and |p| < 5 mm at the end (bisection to 0.01 rad/s).
+no joint hits a limit and |p| < 5 mm at the end (bisection to 0.001 rad/s).
 
 ``python -m zmp_balance.analysis.servo`` prints the table of docs/command_interfaces.md.
 """
@@ -177,8 +177,8 @@ def simulate_servo_loop(design: str = "paper", interface: str = "position",
                       left_support, metrics, clipped)
 
 
-def largest_push(design: str, interface: str, bandwidth_hz: float, high: float = 2.0,
-                 resolution: float = 0.01, **kw) -> float:
+def largest_push(design: str, interface: str, bandwidth_hz: float, high: float = 1.0,
+                 resolution: float = 0.001, **kw) -> float:
     """Largest Δθ̇1 [rad/s] (to ``resolution``) whose push the loop recovers from; 0 if none.
 
     Bisection: assumes recovery is monotone in the push (checked at the bracket ends only).
@@ -237,7 +237,7 @@ def table(bandwidths: tuple[float, ...] = (5.0, 10.0, 20.0, 50.0),
     push = largest_push("paper", "acceleration", 1.0) if pushes else math.nan
     rows.append(f"| acceleration (ideal) | paper | — | {_yes(ideal)} | "
                 f"{_fmt(m.rise_time)} | {_fmt(m.settling_time)} | "
-                f"{_fmt(1000 * m.undershoot, digits=1)} | {_fmt(push)} | — | — |")
+                f"{_fmt(1000 * m.undershoot, digits=1)} | {_fmt(push, digits=3)} | — | — |")
     for interface in interfaces:
         for design in DESIGNS:
             for f in bandwidths:
@@ -255,7 +255,7 @@ def table(bandwidths: tuple[float, ...] = (5.0, 10.0, 20.0, 50.0),
                     f"{_fmt(m.rise_time if m else math.nan)} | "
                     f"{_fmt(m.settling_time if m else math.nan)} | "
                     f"{_fmt(1000 * m.undershoot if m else math.nan, digits=1)} | "
-                    f"{_fmt(push)} | {jittered} | {wrong} |")
+                    f"{_fmt(push, digits=3)} | {jittered} | {wrong} |")
     lows = ["", "| interface | design | lowest servo f that balances the step [Hz] |",
             "| --- | --- | --- |"]
     for interface in interfaces:
