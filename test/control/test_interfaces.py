@@ -199,11 +199,11 @@ def test_safe_to_active_is_bumpless_on_position_commands():
             e_w_prev = log[k - 1][1][j] - log[k - 1][2][2 + j]
             u_now, u_prev = log[k][3][j], log[k - 1][3][j]
             # The identity of the module docstring (no limit active here) ...
-            identity = (DT * DT * (u_prev + 0.5 * (u_now - u_prev)) - lam * DT * e_w_prev
+            identity = (DT * DT * 0.5 * (u_now + u_prev) - lam * DT * e_w_prev
                         - lam * (e_r_now - e_r_prev))
             assert second == pytest.approx(identity, abs=1e-15)
             # ... and the bound it gives across any switch.
-            bound = 2 * DT * DT * amax[j] + lam * (DT * abs(e_w_prev) + abs(e_r_now - e_r_prev))
+            bound = DT * DT * amax[j] + lam * (DT * abs(e_w_prev) + abs(e_r_now - e_r_prev))
             assert abs(second) <= bound + 1e-15
 
 
@@ -216,7 +216,7 @@ def test_re_initialising_at_the_switch_would_jump_the_position_setpoint():
     second = log[k][4][j] - 2 * log[k - 1][4][j] + log[k - 2][4][j]
     e_r = abs(log[k - 1][4][j] - log[k][2][j])
     assert e_r > 1e-5  # the 20 Hz servo lags its setpoint after the push
-    bound = 2 * DT * DT * LIMITS.acceleration[j] + DT / tau * (DT * 1.0 + 2 * e_r)
+    bound = DT * DT * LIMITS.acceleration[j] + DT / tau * (DT * 1.0 + 2 * e_r)
     assert abs(second) > 2 * bound
 
 

@@ -25,9 +25,9 @@ re-initialise: the integrator keeps integrating whatever acceleration the superv
 (the safe-mode rest command u = −d θ̇, then the blended LQ command), so the setpoint sequence
 stays smooth. Its second difference is
 
-    r_{k+1} − 2 r_k + r_{k−1} = dt² (u_{k−1} + (u_k − u_{k−1})/2) − λ dt e^w_{k−1} − λ Δe^r_k,
+    r_{k+1} − 2 r_k + r_{k−1} = dt² (u_k + u_{k−1})/2 − λ dt e^w_{k−1} − λ Δe^r_k,
 
-with e^r = r − θ_m, e^w = w − θ̇_m, so across any switch |Δ²r| ≤ 2 dt² a_max + λ (dt |e^w| +
+with e^r = r − θ_m, e^w = w − θ̇_m, so across any switch |Δ²r| ≤ dt² a_max + λ (dt |e^w| +
 |Δe^r|): the position setpoint never jumps, and its discrete acceleration is bounded by the
 acceleration limit plus the leak's (small, λ = dt/τ) share. Re-initialising at the switch
 instead would jump r by the servo's tracking error e^r, which a stiff position servo turns
