@@ -88,3 +88,15 @@ def test_a_loop_held_by_tight_velocity_limits_never_sends_a_setpoint_outside_the
         assert np.all(np.abs(np.diff(s, axis=0)) <= vmax * 0.002 + 1e-15)
     else:
         assert np.all(np.abs(s) <= vmax)
+
+
+def test_a_stiff_position_servo_turns_setpoint_jitter_into_cop_spikes():
+    """θ̈ of a position servo follows ω² (timing error × setpoint velocity): 0.5 ms of arrival
+    jitter is harmless at 5 Hz and tips the foot at 50 Hz; a velocity servo (ω, first order)
+    keeps balancing at 50 Hz."""
+    stiff = simulate_servo_loop("paper", "position", 50.0, jitter=5e-4)
+    assert stiff.left_support and not stiff.balanced
+    assert simulate_servo_loop("paper", "position", 5.0, jitter=5e-4).balanced
+    assert simulate_servo_loop("paper", "velocity", 50.0, jitter=5e-4).balanced
+    # Without jitter the same stiff servo balances: the spikes come from the timing alone.
+    assert simulate_servo_loop("paper", "position", 50.0).balanced

@@ -37,6 +37,12 @@ a sum of PSD terms). ``setpoint_weight`` q_s weighs r − θ (position) or w −
 servo's tracking error, so the design does not ask the servo for more than it can give. The
 same :func:`~zmp_balance.control.design.lq_servo` / ``discrete_lq_servo`` then solve it.
 
+Measured (docs/command_interfaces.md): on its nominal model this design balances to 0.1 Hz and
+settles faster than the paper's (2.84-2.90 s), but on the position interface a servo 30 %
+faster than modelled makes it diverge at 10 Hz and above. The servo lead of
+:class:`~zmp_balance.control.interfaces.SetpointIntegrator` (the servo's inverse on top of the
+paper's design) is the more robust answer and the recommended one.
+
 Left out of the model: the drive's interpolation (one control period of delay, 3.6° of phase
 at 5 Hz for 500 Hz setpoints), the acceleration limit, and the nonlinear ZMP; the evaluation
 (:mod:`zmp_balance.analysis.servo`) runs against the plant that has them.
