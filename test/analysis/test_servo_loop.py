@@ -53,8 +53,8 @@ def test_the_loop_tends_to_the_ideal_one_as_the_servo_stiffens(interface, ideal_
 def test_the_servo_lead_gives_back_the_ideal_loop_and_tolerates_a_wrong_servo_model(
         interface, ideal_p):
     """G G⁻¹ = 1: with the servo's inverse sent, the joint follows the integrated trajectory,
-    so the ZMP is the ideal loop's up to the drive's one-period interpolation delay; a servo
-    model 30 % off leaves a gap, smaller than plain integration's."""
+    so the ZMP is the ideal loop's up to the drive's one-period interpolation delay; a design
+    for 0.7 f or 1.4 f leaves a gap, smaller than plain integration's."""
     floor = np.abs(simulate_servo_loop("paper", "acceleration", 1.0).p - ideal_p).max()
     for f in (1.0, 5.0):
         gap = np.abs(simulate_servo_loop("servo_inverse", interface, f).p - ideal_p).max()

@@ -38,8 +38,8 @@ servo's tracking error, so the design does not ask the servo for more than it ca
 same :func:`~zmp_balance.control.design.lq_servo` / ``discrete_lq_servo`` then solve it.
 
 Measured (docs/command_interfaces.md): on its nominal model this design balances to 0.1 Hz and
-settles faster than the paper's (2.84-2.90 s), but on the position interface a servo 30 %
-faster than modelled makes it diverge at 10 Hz and above. The servo lead of
+settles faster than the paper's (2.84-2.90 s), but on the position interface, designed for
+0.7 times the servo's bandwidth, it diverges at 10 Hz and above. The servo lead of
 :class:`~zmp_balance.control.interfaces.SetpointIntegrator` (the servo's inverse on top of the
 paper's design) is the more robust answer and the recommended one.
 
