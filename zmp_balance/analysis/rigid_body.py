@@ -1,0 +1,263 @@
+"""Offline closed loop of the controller core against any plant engine (ROS-free).
+
+:func:`closed_loop` runs :class:`~zmp_balance.control.law.ServoController` with the gain of
+:func:`~zmp_balance.control.design.two_mass_servo_design` (discrete at the control rate, as
+``nodes/controller.py`` builds it through ``design_for``) against a
+:class:`~zmp_balance.plants.base.PlantEngine` (point mass or MuJoCo) in simulated time: every
+control period it reads ``plant.sample()`` (joint state and measured ZMP), steps the law,
+``plant.command``-s the result and runs the physics steps of one period. Pushes
+(:class:`Push`) happen at given times. The controller's model may differ from the plant's: that
+is the robustness study of docs/mujoco.md (:func:`robustness_table`, :func:`largest_hip_push`).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from zmp_balance.analysis.simulation import DEFAULT_STEP, StepMetrics, step_metrics
+from zmp_balance.control.design import LqDesign, two_mass_servo_design
+from zmp_balance.control.law import ServoController
+from zmp_balance.control.reference import ReferenceProfile
+from zmp_balance.params import ControllerConfig, PlantConfig, RobotParameters
+from zmp_balance.plants.base import PlantDivergedError, PlantEngine
+
+__all__ = [
+    "ClosedLoopRun",
+    "Push",
+    "RobustnessRow",
+    "closed_loop",
+    "controller_design",
+    "largest_hip_push",
+    "mujoco_factory",
+    "recovered",
+    "robustness_table",
+]
+
+
+@dataclass(frozen=True)
+class Push:
+    """At ``time`` [s]: a hip impulse ``hip`` [N·s] (+x forward; engines with ``push_hip``)
+    and/or a joint velocity impulse ``joints`` [rad/s] (``PlantEngine.push``)."""
+
+    time: float
+    hip: float = 0.0
+    joints: tuple[float, float] = (0.0, 0.0)
+
+
+@dataclass
+class ClosedLoopRun:
+    """Series on the control grid: t [s], theta/dtheta (N×2), u (N×2) commanded, p (true ZMP /
+    CoP), p_ref, tilt [rad], slip [m], in_contact, fallen; ``diverged``: the message if the
+    engine raised PlantDivergedError (the series stop there)."""
+
+    t: np.ndarray
+    theta: np.ndarray
+    dtheta: np.ndarray
+    u: np.ndarray
+    p: np.ndarray
+    p_ref: np.ndarray
+    tilt: np.ndarray
+    slip: np.ndarray
+    in_contact: np.ndarray
+    fallen: np.ndarray
+    diverged: str = ""
+    metrics: StepMetrics | None = None
+
+    @property
+    def fell(self) -> bool:
+        return bool(self.fallen.any()) or bool(self.diverged)
+
+
+def controller_design(config: ControllerConfig | None = None,
+                      robot: RobotParameters | None = None) -> LqDesign:
+    """The controller node's gain (``design_for``): ``config``'s weights, discrete at
+    ``control_rate_hz`` (or continuous for ``design: continuous``), for ``robot`` (default:
+    ``config.robot``)."""
+    config = config or ControllerConfig.from_parameters({})
+    rate = config.control_rate_hz if config.design == "discrete" else None
+    return two_mass_servo_design(robot or config.robot, config.weights, rate)
+
+
+def closed_loop(plant: PlantEngine, design: LqDesign,
+                reference: ReferenceProfile | None = None, duration: float = 5.0,
+                control_rate_hz: float = 500.0,
+                limits: tuple[float, float] = (10.0, 30.0),
+                pushes: Sequence[Push] = ()) -> ClosedLoopRun:
+    """Run the servo against ``plant`` for ``duration`` s of simulated time (see module doc).
+
+    Step metrics (``analysis.simulation.step_metrics``) are filled in for a step reference
+    when the run did not fall or diverge.
+    """
+    reference = reference or DEFAULT_STEP
+    h = plant.h
+    ratio = 1.0 / (control_rate_hz * h)
+    every = round(ratio)
+    if every < 1 or abs(ratio - every) > 1e-9 * ratio:
+        raise ValueError(f"physics rate {1.0 / h!r} Hz must be a whole multiple of "
+                         f"control_rate_hz = {control_rate_hz!r}")
+    dt = every * h
+    n = round(duration / dt) + 1
+    controller = ServoController(design.K, limits)
+    t = np.full(n, math.nan)
+    theta = np.zeros((n, 2))
+    dtheta = np.zeros((n, 2))
+    u = np.zeros((n, 2))
+    p = np.zeros(n)
+    p_ref = np.zeros(n)
+    tilt = np.zeros(n)
+    slip = np.zeros(n)
+    contact = np.zeros(n, dtype=bool)
+    fallen = np.zeros(n, dtype=bool)
+    pending = sorted(pushes, key=lambda push: push.time)
+    start = plant.time
+    diverged = ""
+    count = n
+    for k in range(n):
+        now = plant.time - start
+        s = plant.sample()
+        r = reference(now)
+        out = controller.step(s.theta1, s.theta2, s.dtheta1, s.dtheta2, s.zmp, r,
+                              dt if k else 0.0)
+        plant.command(out.u1, out.u2, plant.time)
+        t[k] = now
+        theta[k] = (s.theta1, s.theta2)
+        dtheta[k] = (s.dtheta1, s.dtheta2)
+        u[k] = (out.u1, out.u2)
+        p[k], p_ref[k] = s.zmp_true, r
+        tilt[k], slip[k] = s.foot.tilt, s.foot.slip
+        contact[k], fallen[k] = s.foot.in_contact, s.foot.fallen
+        if s.foot.fallen:
+            count = k + 1
+            break
+        while pending and pending[0].time <= now + 0.5 * dt:
+            push = pending.pop(0)
+            if push.hip:
+                plant.push_hip(push.hip)  # type: ignore[attr-defined]
+            if push.joints != (0.0, 0.0):
+                plant.push(*push.joints)
+        try:
+            for _ in range(every):
+                plant.step()
+        except PlantDivergedError as error:
+            diverged = str(error)
+            count = k + 1
+            break
+    run = ClosedLoopRun(t[:count], theta[:count], dtheta[:count], u[:count], p[:count],
+                        p_ref[:count], tilt[:count], slip[:count], contact[:count],
+                        fallen[:count], diverged)
+    if (reference.kind == "step" and reference.amplitude and not run.fell
+            and run.t[-1] > reference.step_time):
+        run.metrics = step_metrics(run.t, run.p, run.theta, run.u, reference.amplitude,
+                                   reference.offset, reference.step_time)
+    return run
+
+
+def recovered(run: ClosedLoopRun, tolerance: float = 0.005, tilt: float = math.radians(0.5),
+              tail: float = 0.5) -> bool:
+    """Did the robot come back: never fell, and over the last ``tail`` s the CoP is within
+    ``tolerance`` [m] of the reference and the sole flat within ``tilt`` [rad]."""
+    if run.fell:
+        return False
+    last = run.t >= run.t[-1] - tail
+    return bool(np.all(np.abs(run.p[last] - run.p_ref[last]) <= tolerance)
+                and np.all(run.tilt[last] <= tilt))
+
+
+def mujoco_factory(config: PlantConfig, mass_distribution: str = "spheres"
+                   ) -> Callable[[], PlantEngine]:
+    """A function that builds a fresh MuJoCo plant of ``config`` (generated model)."""
+    from zmp_balance.plants.mujoco import MujocoPlant, robot_mjcf
+
+    text = robot_mjcf(config, mass_distribution=mass_distribution)
+    return lambda: MujocoPlant(config, mjcf=text)
+
+
+def largest_hip_push(make_plant: Callable[[], PlantEngine], design: LqDesign,
+                     direction: float = 1.0, push_time: float = 0.5, settle: float = 4.0,
+                     high: float = 200.0, tolerance: float = 1.0,
+                     control_rate_hz: float = 500.0,
+                     limits: tuple[float, float] = (10.0, 30.0)) -> float:
+    """The largest hip impulse [N·s] in ``direction`` (+1 forward, −1 back) from which the
+    robot standing at p_ref = 0 recovers (:func:`recovered`) within ``settle`` s; bisection
+    to ``tolerance`` N·s between 0 and ``high``. The first push that fails bounds it above
+    (recovery is taken to be monotonic in the impulse)."""
+    reference = ReferenceProfile("constant", value=0.0)
+
+    def ok(impulse: float) -> bool:
+        run = closed_loop(make_plant(), design, reference, push_time + settle,
+                          control_rate_hz, limits, [Push(push_time, hip=direction * impulse)])
+        return recovered(run)
+
+    low = 0.0
+    if ok(high):
+        return high
+    while high - low > tolerance:
+        mid = 0.5 * (low + high)
+        if ok(mid):
+            low = mid
+        else:
+            high = mid
+    return low
+
+
+@dataclass(frozen=True)
+class RobustnessRow:
+    """One plant variant against the nominal controller."""
+
+    name: str
+    metrics: StepMetrics | None
+    fell: bool
+    final_tilt: float
+    final_slip: float
+    cop_error: float
+    push_forward: float
+    push_backward: float
+
+
+def _scaled(config: PlantConfig, mass: float, length: float) -> PlantConfig:
+    r = config.robot
+    robot = RobotParameters(r.m1 * mass, r.m2 * mass, r.l1 * length, r.l2 * length, r.g)
+    return PlantConfig(**{**config.__dict__, "robot": robot})
+
+
+def robustness_table(scales: Sequence[tuple[str, float, float, str]] | None = None,
+                     duration: float = 6.0, pushes: bool = True,
+                     push_tolerance: float = 1.0) -> list[RobustnessRow]:
+    """Default 0.1 m step and the largest hip pushes for MuJoCo plants whose masses and lengths
+    are scaled by (mass, length) and whose mass sits at the tips (spheres) or along the links
+    (rods), all against the controller designed for the nominal robot."""
+    controller = ControllerConfig.from_parameters({})
+    design = controller_design(controller)
+    base = PlantConfig.from_parameters({"engine": "mujoco"})
+    scales = scales or [
+        ("nominal", 1.0, 1.0, "spheres"),
+        ("masses +10 %", 1.1, 1.0, "spheres"), ("masses -10 %", 0.9, 1.0, "spheres"),
+        ("masses +20 %", 1.2, 1.0, "spheres"), ("masses -20 %", 0.8, 1.0, "spheres"),
+        ("lengths +10 %", 1.0, 1.1, "spheres"), ("lengths -10 %", 1.0, 0.9, "spheres"),
+        ("lengths +20 %", 1.0, 1.2, "spheres"), ("lengths -20 %", 1.0, 0.8, "spheres"),
+        ("mass along the links", 1.0, 1.0, "rods"),
+    ]
+    rows = []
+    for name, mass, length, distribution in scales:
+        make = mujoco_factory(_scaled(base, mass, length), distribution)
+        run = closed_loop(make(), design, DEFAULT_STEP, duration, controller.control_rate_hz,
+                          controller.acceleration_limits)
+        tail = run.t >= run.t[-1] - 0.5
+        forward = backward = math.nan
+        if pushes:
+            forward = largest_hip_push(make, design, 1.0, tolerance=push_tolerance,
+                                       control_rate_hz=controller.control_rate_hz,
+                                       limits=controller.acceleration_limits)
+            backward = largest_hip_push(make, design, -1.0, tolerance=push_tolerance,
+                                        control_rate_hz=controller.control_rate_hz,
+                                        limits=controller.acceleration_limits)
+        rows.append(RobustnessRow(
+            name=name, metrics=run.metrics, fell=run.fell,
+            final_tilt=float(np.max(run.tilt[tail])), final_slip=float(run.slip[-1]),
+            cop_error=float(np.max(np.abs(run.p[tail] - run.p_ref[tail]))),
+            push_forward=forward, push_backward=backward))
+    return rows
