@@ -247,6 +247,10 @@ def _prepare(config: PlantConfig, mjcf: str | None = None) -> tuple[mujoco.MjMod
         if joint.armature == 0.0:  # a drive always has rotor inertia (URDF cannot say it)
             joint.armature = ARMATURE[index]
     ankle_body = joints[ankle_name].parent
+    if joints[waist_name].parent.parent != ankle_body:
+        raise _error("joint_names", list(config.joint_names),
+                     f"joint '{waist_name}' (waist) must move a child of the body that joint "
+                     f"'{ankle_name}' (ankle) moves")
     foot = ankle_body.parent
     if foot is None or foot.name == "world" or foot == spec.worldbody:
         raise _error("joint_names", list(config.joint_names),
@@ -289,6 +293,7 @@ def _prepare(config: PlantConfig, mjcf: str | None = None) -> tuple[mujoco.MjMod
         spec.add_sensor(name="ankle_ft_torque", type=mujoco.mjtSensor.mjSENS_TORQUE,
                         objtype=mujoco.mjtObj.mjOBJ_SITE, objname=FT_SITE)
     spec.option.timestep = 1.0 / config.physics_rate_hz
+    spec.option.cone = mujoco.mjtCone.mjCONE_ELLIPTIC  # Coulomb's cone, not a pyramid
     spec.option.gravity = [0.0, 0.0, -config.robot.g]
     sole_names = [g.name for g in sole_geoms]
     unnamed = [g for g in sole_geoms if not g.name]

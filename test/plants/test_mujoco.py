@@ -1,0 +1,369 @@
+"""The MuJoCo engine against physics worked out by hand: weights, the CoM, computed torque,
+the ZMP of point masses (plus the spheres' inertia and the foot's weight), impulses, falls,
+blow-ups, URDF = MJCF, and one-line parameter errors."""
+
+from __future__ import annotations
+
+import math
+
+import mujoco
+import numpy as np
+import pytest
+
+from zmp_balance.control.model import nonlinear_zmp
+from zmp_balance.control.wrench import zmp_from_wrench
+from zmp_balance.params import ParameterError, PlantConfig
+from zmp_balance.plants import mujoco as engine
+from zmp_balance.plants.base import PlantDivergedError
+from zmp_balance.plants.mujoco import MujocoPlant, robot_mjcf
+
+M1, M2, L1, L2, G = 30.0, 40.0, 1.0, 0.5, 9.81
+FOOT = 0.2  # kg, the documented light foot
+HEEL, TOE = -0.05, 0.2  # the default support_interval
+X_FOOT = 0.5 * (HEEL + TOE)  # the foot box's centre of mass
+I1 = 0.4 * M1 * 0.1**2  # solid spheres of radius 0.1 m and 0.15 m
+I2 = 0.4 * M2 * 0.15**2
+ARM1, ARM2 = 0.2, 0.1  # the documented rotor inertias
+
+
+def config(**overrides) -> PlantConfig:
+    return PlantConfig.from_parameters({"engine": "mujoco", "command_timeout": 100.0,
+                                        **overrides})
+
+
+def make(**overrides) -> MujocoPlant:
+    return MujocoPlant(config(**overrides))
+
+
+def test_the_model_has_the_documented_masses_inertias_and_rotor_inertia():
+    plant = make()
+    m = plant.model
+    body = {mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_BODY, i): i for i in range(m.nbody)}
+    assert m.body_mass[body["foot"]] == pytest.approx(FOOT)
+    assert m.body_mass[body["lower_link"]] == pytest.approx(M1)
+    assert m.body_mass[body["upper_link"]] == pytest.approx(M2)
+    assert m.body_inertia[body["lower_link"]] == pytest.approx([I1] * 3)
+    assert m.body_inertia[body["upper_link"]] == pytest.approx([I2] * 3)
+    assert m.body_ipos[body["lower_link"]] == pytest.approx([0.0, 0.0, L1])
+    assert m.body_ipos[body["upper_link"]] == pytest.approx([0.0, 0.0, L2])
+    ankle = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, "ankle_pitch")
+    waist = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, "waist_pitch")
+    assert m.dof_armature[m.jnt_dofadr[ankle]] == ARM1
+    assert m.dof_armature[m.jnt_dofadr[waist]] == ARM2
+    # The ankle axis lies on the sole plane: the sole's bottom face is at the ankle's height.
+    sole = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, "sole")
+    assert m.geom_pos[sole][2] - m.geom_size[sole][2] == pytest.approx(0.0, abs=1e-12)
+    assert m.geom_pos[sole][0] - m.geom_size[sole][0] == pytest.approx(HEEL)
+    assert m.geom_pos[sole][0] + m.geom_size[sole][0] == pytest.approx(TOE)
+    assert m.opt.timestep == pytest.approx(1e-3)
+
+
+def test_at_rest_the_sensor_carries_the_weight_above_it_and_the_cop_is_under_the_com():
+    theta1, theta2 = 0.02, -0.03
+    plant = make(initial_state=[theta1, theta2, 0.0, 0.0])
+    for _ in range(200):  # held still by the timeout's damping of a zero velocity
+        plant.step()
+    s = plant.sample()
+    weight = (M1 + M2) * G  # everything above the ankle
+    assert math.hypot(*s.force) == pytest.approx(weight, rel=1e-6)
+    assert s.force[2] == pytest.approx(weight, rel=1e-6)
+    # The CoM by hand (the foot's own mass included), for the joint angles held.
+    x1 = L1 * math.sin(theta1)
+    x2 = x1 + L2 * math.sin(theta1 + theta2)
+    z_com = (M1 * L1 * math.cos(theta1) + M2 * (L1 * math.cos(theta1)
+             + L2 * math.cos(theta1 + theta2))) / (M1 + M2)
+    com = (M1 * x1 + M2 * x2 + FOOT * X_FOOT) / (M1 + M2 + FOOT)
+    # The sole sinks into the soft floor unevenly and tilts the whole robot by a few 1e-4 rad.
+    tilt = s.foot.tilt
+    assert tilt < 3e-4
+    assert s.zmp_true == pytest.approx(com, abs=z_com * tilt + 1e-5)
+    assert s.foot.in_contact and not s.foot.fallen and s.foot.slip < 1e-5
+    assert not s.at_support_edge
+    # The F/T sensor's CoP misses the foot's weight only.
+    px, py = zmp_from_wrench(s.force, s.torque, 0.0)
+    above = (M1 * x1 + M2 * x2) / (M1 + M2)
+    assert px == pytest.approx(above, abs=z_com * tilt + 1e-5)
+    assert py == pytest.approx(0.0, abs=1e-9)
+
+
+def test_a_commanded_acceleration_is_achieved_with_the_foot_down():
+    plant = make()
+    plant.command(0.3, -0.5, plant.time)
+    for _ in range(100):
+        plant.step()
+    v1, t1 = plant.state()[2:], plant.time
+    for _ in range(300):
+        plant.step()
+    v2, t2 = plant.state()[2:], plant.time
+    achieved = [(b - a) / (t2 - t1) for a, b in zip(v1, v2, strict=True)]
+    # The sole's contact compliance lets the foot pitch a little (~1e-4 rad): 1 % of the command.
+    assert achieved == pytest.approx([0.3, -0.5], abs=3e-3)
+    foot = plant.sample().foot
+    assert foot.in_contact and not foot.fallen
+    assert foot.tilt < 1e-3 and foot.slip < 1e-4
+
+
+def test_the_torques_are_mujocos_inverse_dynamics_with_the_foot_held():
+    plant = make(initial_state=[0.05, -0.1, 0.2, -0.3])
+    plant.command(1.0, -2.0, plant.time)
+    d = plant.data
+    reference = mujoco.MjData(plant.model)
+    reference.qpos[:], reference.qvel[:] = d.qpos, d.qvel
+    reference.qacc[:] = 0.0
+    ix = plant._ix
+    reference.qacc[ix.ankle_v], reference.qacc[ix.waist_v] = 1.0, -2.0
+    mujoco.mj_inverse(plant.model, reference)
+    plant.step()
+    assert plant.tau == pytest.approx(
+        [reference.qfrc_inverse[ix.ankle_v], reference.qfrc_inverse[ix.waist_v]], rel=1e-9)
+
+
+def test_torques_are_clipped_to_the_limits():
+    plant = make(**{"mujoco.torque_limits": [5.0, 5.0], "initial_state": [0.02, 0.0, 0.0, 0.0]})
+    plant.command(0.0, 0.0, plant.time)
+    plant.step()
+    # Holding m1, m2 leaning 0.02 rad forward needs −(M1 L1 + M2 (L1 + L2)) g sin 0.02
+    # = −17.7 N·m about +y (gravity turns them forward, +θ1).
+    assert plant.tau[0] == -5.0
+    for _ in range(100):
+        plant.step()
+    assert plant.state()[2] > 0.0  # too weak to hold: it falls forward
+
+
+def _expected_cop(theta1, theta2, dtheta1, dtheta2, a1, a2) -> tuple[float, float]:
+    """The floor CoP of the generated model by hand: the point masses' ZMP, the spheres'
+    angular momentum rate I φ̈ and the foot's weight at its centre. Returns (CoP, the
+    normal force)."""
+    p = nonlinear_zmp(_ROBOT, theta1, theta2, dtheta1, dtheta2, a1, a2)
+    c1, s1 = math.cos(theta1), math.sin(theta1)
+    ddz1 = -L1 * (s1 * a1 + c1 * dtheta1**2)
+    phi, dphi = theta1 + theta2, dtheta1 + dtheta2
+    ddz2 = ddz1 - L2 * (math.sin(phi) * (a1 + a2) + math.cos(phi) * dphi**2)
+    weight = M1 * (ddz1 + G) + M2 * (ddz2 + G)
+    moment = p * weight - I1 * a1 - I2 * (a1 + a2) + FOOT * G * X_FOOT
+    total = weight + FOOT * G
+    return moment / total, total
+
+
+_ROBOT = config().robot
+
+
+def test_slow_motions_give_the_point_mass_zmp_within_the_inertia_and_foot_bound():
+    # p swings about ±0.04 m: inside the sole (heel at −0.05 m).
+    amplitude1, amplitude2, omega = 0.03, -0.05, 2.0
+    plant = make(initial_state=[0.0, 0.0, amplitude1 * omega, amplitude2 * omega])
+    worst_exact = worst_pm = worst_bound = worst_ft = 0.0
+    tilt = 0.0
+    for _ in range(3000):
+        t = plant.time
+        a1 = -amplitude1 * omega**2 * math.sin(omega * t)
+        a2 = -amplitude2 * omega**2 * math.sin(omega * t)
+        plant.command(a1, a2, t)
+        plant.step()
+        state = plant.force_state
+        exact, total = _expected_cop(*state, a1, a2)
+        point_mass = nonlinear_zmp(_ROBOT, *state, a1, a2)
+        s = plant.sample()
+        tilt = max(tilt, s.foot.tilt)
+        p = plant.cop()
+        worst_exact = max(worst_exact, abs(p - exact))
+        # The bound of the point-mass formula: the spheres' inertia and the foot's weight.
+        bound = ((I1 * abs(a1) + I2 * abs(a1 + a2)) + FOOT * G * abs(X_FOOT - point_mass)) / total
+        worst_pm = max(worst_pm, abs(p - point_mass) - bound)
+        worst_bound = max(worst_bound, bound)
+        # The ankle F/T sensor's CoP differs from the floor's by the foot's weight only.
+        px, _ = zmp_from_wrench(s.force, s.torque, 0.0)
+        foot_x = plant.data.xpos[plant._ix.foot_body][0] - plant.origin[0]
+        worst_ft = max(worst_ft, abs(px + foot_x - p)
+                       - FOOT * G * abs(X_FOOT - p) / total)
+    assert tilt < 5e-4 and s.foot.in_contact and not s.foot.fallen
+    # Left over: the foot's pitch on the compliant floor tilts the robot (CoM height × tilt).
+    residual = 1.3 * tilt + 2e-5
+    assert worst_exact < residual
+    assert worst_pm < residual
+    assert worst_bound < 1e-3  # the point-mass model is right to 1 mm for slow motions
+    assert worst_ft < residual
+
+
+def test_a_small_hip_push_changes_the_joint_rates_by_the_inverse_inertia():
+    plant = make()
+    plant.command(0.0, 0.0, plant.time)
+    impulse = 2.0  # N·s forward at the hip
+    before = plant.state()
+    assert plant.push_hip(impulse)
+    for _ in range(25):  # the soft contact takes up the foot's share in ~20 ms
+        plant.step()
+    after = plant.state()  # the servo holds θ̈ = 0 after the impulse: rates stay
+    # Foot held, θ = 0: M (joint space, rotor inertia included) and the hip's Jacobian (L1, 0).
+    m11 = M1 * L1**2 + I1 + M2 * (L1 + L2) ** 2 + I2 + ARM1
+    m12 = M2 * L2 * (L1 + L2) + I2
+    m22 = M2 * L2**2 + I2 + ARM2
+    expected = np.linalg.solve([[m11, m12], [m12, m22]], [L1 * impulse, 0.0])
+    change = np.subtract(after[2:], before[2:])
+    assert change == pytest.approx(expected, rel=2e-3)
+    assert change[0] > 0.0  # forward push, forward lean (REP 103)
+    assert plant.pushes == 1
+    assert not plant.push_hip(math.nan)
+
+
+def test_a_joint_push_is_a_velocity_impulse():
+    plant = make()
+    assert plant.push(0.1, -0.2)
+    assert plant.state()[2:] == pytest.approx((0.1, -0.2))
+    assert not plant.push(math.inf, 0.0)
+
+
+def test_a_large_push_tips_the_foot_and_the_robot_stays_fallen():
+    plant = make()
+    plant.command(0.0, 0.0, plant.time)
+    plant.push_hip(60.0)
+    fallen_at = None
+    for k in range(3000):
+        plant.step()
+        if plant.sample().foot.fallen:
+            fallen_at = k
+            break
+    assert fallen_at is not None
+    s = plant.sample()
+    assert s.foot.tilt > engine.FALL_TILT or "other" in plant.fall_reason
+    frozen = plant.data.qpos.copy()
+    time = plant.time
+    for _ in range(10):
+        plant.step()
+    assert np.array_equal(plant.data.qpos, frozen)  # no silent simulating on
+    assert plant.time == pytest.approx(time + 10e-3)
+    assert plant.sample().foot.fallen
+    assert not plant.push_hip(1.0)
+
+
+def test_a_gentle_lean_past_the_toe_tips_the_foot_forward():
+    # A slow lean: the CoM passes the toe (x = 0.2 m) and the foot rotates about it.
+    plant = make(**{"joint_position_limits": [-0.5, 0.5, -1.5, 1.5]})
+    plant.command(0.0, 0.0, plant.time)
+    plant.push(0.3, 0.0)
+    cop_max = -math.inf
+    for _ in range(4000):
+        plant.step()
+        s = plant.sample()
+        if s.foot.fallen:
+            break
+        cop_max = max(cop_max, s.zmp_true)
+    assert s.foot.fallen
+    assert cop_max == pytest.approx(TOE, abs=2e-3)  # the CoP rode the toe edge as it tipped
+
+
+def test_a_blow_up_raises_plant_diverged_error_in_one_line():
+    plant = make()
+    plant.data.qvel[plant._ix.ankle_v] = 1e30
+    with pytest.raises(PlantDivergedError) as info:
+        plant.step()
+    assert "\n" not in str(info.value) and "diverged" in str(info.value)
+    plant = make()
+    plant.data.qpos[plant._ix.waist_q] = math.nan
+    with pytest.raises(PlantDivergedError):
+        plant.step()
+
+
+URDF = """<?xml version="1.0"?>
+<robot name="two_link">
+  <link name="foot">
+    <inertial><origin xyz="{xf} 0 0.01"/><mass value="{mf}"/>
+      <inertia ixx="{ifx}" ixy="0" ixz="0" iyy="{ify}" iyz="0" izz="{ifz}"/></inertial>
+    <collision name="{sole}"><origin xyz="{xf} 0 0.01"/>
+      <geometry><box size="0.25 0.1 0.02"/></geometry></collision>
+  </link>
+  <link name="lower_link">
+    <inertial><origin xyz="0 0 {l1}"/><mass value="{m1}"/>
+      <inertia ixx="{i1}" ixy="0" ixz="0" iyy="{i1}" iyz="0" izz="{i1}"/></inertial>
+  </link>
+  <link name="upper_link">
+    <inertial><origin xyz="0 0 {l2}"/><mass value="{m2}"/>
+      <inertia ixx="{i2}" ixy="0" ixz="0" iyy="{i2}" iyz="0" izz="{i2}"/></inertial>
+  </link>
+  <joint name="ankle_pitch" type="revolute"><parent link="foot"/><child link="lower_link"/>
+    <origin xyz="0 0 0"/><axis xyz="0 1 0"/>
+    <limit lower="-0.5" upper="0.5" effort="500" velocity="10"/></joint>
+  <joint name="waist_pitch" type="revolute"><parent link="lower_link"/>
+    <child link="upper_link"/><origin xyz="0 0 {l1}"/><axis xyz="0 1 0"/>
+    <limit lower="-1.5" upper="1.5" effort="300" velocity="10"/></joint>
+</robot>
+"""
+
+
+def _urdf(tmp_path, sole: str = "sole") -> str:
+    box = (0.25, 0.1, 0.02)  # the foot box by hand: support interval, 2 × half width, height
+    text = URDF.format(
+        xf=X_FOOT, mf=FOOT, sole=sole, l1=L1, l2=L2, m1=M1, m2=M2, i1=I1, i2=I2,
+        ifx=FOOT / 12 * (box[1] ** 2 + box[2] ** 2), ify=FOOT / 12 * (box[0] ** 2 + box[2] ** 2),
+        ifz=FOOT / 12 * (box[0] ** 2 + box[1] ** 2))
+    path = tmp_path / "robot.urdf"
+    path.write_text(text)
+    return str(path)
+
+
+def _script(plant: MujocoPlant) -> list:
+    samples = []
+    plant.push_hip(5.0)
+    for k in range(1500):
+        plant.command(0.5 * math.sin(4e-3 * k), -math.sin(3e-3 * k), plant.time)
+        plant.step()
+        if k % 100 == 0:
+            samples.append(plant.sample())
+    return samples
+
+
+def test_a_urdf_of_the_same_robot_gives_the_same_samples(tmp_path):
+    generated = _script(make())
+    from_urdf = _script(make(**{"mujoco.model_file": _urdf(tmp_path)}))
+    for a, b in zip(generated, from_urdf, strict=True):
+        assert (a.theta1, a.theta2, a.dtheta1, a.dtheta2) == pytest.approx(
+            (b.theta1, b.theta2, b.dtheta1, b.dtheta2), abs=1e-9)
+        assert a.zmp == pytest.approx(b.zmp, abs=1e-9)
+        assert a.force == pytest.approx(b.force, abs=1e-6)
+        assert a.torque == pytest.approx(b.torque, abs=1e-6)
+        assert a.foot.tilt == pytest.approx(b.foot.tilt, abs=1e-9)
+
+
+def test_the_generated_mjcf_text_loads_by_itself(tmp_path):
+    path = tmp_path / "robot.xml"
+    path.write_text(robot_mjcf(config()))
+    a = _script(make())
+    b = _script(make(**{"mujoco.model_file": str(path)}))
+    assert a[-1] == b[-1]
+
+
+@pytest.mark.parametrize(("overrides", "name", "words"), [
+    ({"joint_names": ["knee", "waist_pitch"]}, "joint_names", "no joint 'knee'"),
+    ({"joint_names": ["waist_pitch", "ankle_pitch"]}, "joint_names", "must move a child"),
+    ({"mujoco.sole": "heel"}, "mujoco.sole", "no geom, site or body"),
+])
+def test_missing_names_are_one_line_parameter_errors(tmp_path, overrides, name, words):
+    with pytest.raises(ParameterError) as info:
+        make(**{"mujoco.model_file": _urdf(tmp_path), **overrides})
+    assert info.value.name == name and words in str(info.value)
+    assert "\n" not in str(info.value)
+
+
+def test_names_in_a_model_file_are_checked(tmp_path):
+    path = _urdf(tmp_path, sole="base")
+    with pytest.raises(ParameterError) as info:
+        make(**{"mujoco.model_file": path})
+    assert info.value.name == "mujoco.sole"
+    make(**{"mujoco.model_file": path, "mujoco.sole": "base"})  # found under its own name
+
+
+def test_an_unloadable_model_file_is_a_one_line_parameter_error(tmp_path):
+    path = tmp_path / "broken.xml"
+    path.write_text("<mujoco><worldbody><body><geom type='sphere'/></body>\n")
+    with pytest.raises(ParameterError) as info:
+        make(**{"mujoco.model_file": str(path)})
+    assert info.value.name == "mujoco.model_file" and "cannot load" in str(info.value)
+    assert "\n" not in str(info.value)
+
+
+def test_samples_are_finite_and_noise_is_seeded():
+    a = make(**{"noise.joint_position_std": 0.01, "noise.zmp_std": 0.001, "noise.seed": 3})
+    b = make(**{"noise.joint_position_std": 0.01, "noise.zmp_std": 0.001, "noise.seed": 3})
+    sa, sb = a.sample(), b.sample()
+    assert sa == sb and sa.zmp != sa.zmp_true
+    assert all(math.isfinite(x) for x in (*sa.force, *sa.torque, sa.zmp, sa.theta1))
