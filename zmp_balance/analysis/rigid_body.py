@@ -31,7 +31,9 @@ __all__ = [
     "RobustnessRow",
     "closed_loop",
     "controller_design",
+    "VARIANTS",
     "largest_hip_push",
+    "markdown",
     "mujoco_factory",
     "recovered",
     "robustness_table",
@@ -50,9 +52,10 @@ class Push:
 
 @dataclass
 class ClosedLoopRun:
-    """Series on the control grid: t [s], theta/dtheta (N×2), u (N×2) commanded, p (true ZMP /
-    CoP), p_ref, tilt [rad], slip [m], in_contact, fallen; ``diverged``: the message if the
-    engine raised PlantDivergedError (the series stop there)."""
+    """Series on the control grid, as the controller saw them at t [s] (before its command):
+    theta/dtheta (N×2), p (the true ZMP / CoP, without sensor noise), p_ref; u (N×2) the
+    command it sent then; tilt [rad], slip [m], in_contact, fallen of the foot; ``diverged``:
+    the message if the engine raised PlantDivergedError (the series stop there)."""
 
     t: np.ndarray
     theta: np.ndarray
@@ -218,46 +221,74 @@ class RobustnessRow:
     push_backward: float
 
 
-def _scaled(config: PlantConfig, mass: float, length: float) -> PlantConfig:
+def _scaled(config: PlantConfig, masses: float, lengths: float, upper: float = 1.0
+            ) -> PlantConfig:
     r = config.robot
-    robot = RobotParameters(r.m1 * mass, r.m2 * mass, r.l1 * length, r.l2 * length, r.g)
+    robot = RobotParameters(r.m1 * masses, r.m2 * masses * upper, r.l1 * lengths,
+                            r.l2 * lengths, r.g)
     return PlantConfig(**{**config.__dict__, "robot": robot})
 
 
-def robustness_table(scales: Sequence[tuple[str, float, float, str]] | None = None,
-                     duration: float = 6.0, pushes: bool = True,
-                     push_tolerance: float = 1.0) -> list[RobustnessRow]:
-    """Default 0.1 m step and the largest hip pushes for MuJoCo plants whose masses and lengths
-    are scaled by (mass, length) and whose mass sits at the tips (spheres) or along the links
-    (rods), all against the controller designed for the nominal robot."""
+VARIANTS: tuple[tuple[str, float, float, float, str], ...] = (
+    ("nominal", 1.0, 1.0, 1.0, "spheres"),
+    ("masses +10 %", 1.1, 1.0, 1.0, "spheres"), ("masses -10 %", 0.9, 1.0, 1.0, "spheres"),
+    ("masses +20 %", 1.2, 1.0, 1.0, "spheres"), ("masses -20 %", 0.8, 1.0, 1.0, "spheres"),
+    ("m2 +10 %", 1.0, 1.0, 1.1, "spheres"), ("m2 -10 %", 1.0, 1.0, 0.9, "spheres"),
+    ("m2 +20 %", 1.0, 1.0, 1.2, "spheres"), ("m2 -20 %", 1.0, 1.0, 0.8, "spheres"),
+    ("lengths +10 %", 1.0, 1.1, 1.0, "spheres"), ("lengths -10 %", 1.0, 0.9, 1.0, "spheres"),
+    ("lengths +20 %", 1.0, 1.2, 1.0, "spheres"), ("lengths -20 %", 1.0, 0.8, 1.0, "spheres"),
+    ("mass along the links", 1.0, 1.0, 1.0, "rods"),
+)
+"""(name, all masses ×, both lengths ×, m2 alone ×, mass distribution) of the study."""
+
+
+def robustness_table(variants: Sequence[tuple[str, float, float, float, str]] = VARIANTS,
+                     duration: float = 10.0, pushes: bool = True,
+                     push_tolerance: float = 0.25) -> list[RobustnessRow]:
+    """Default 0.1 m step and the largest hip pushes (forward, backward) for MuJoCo plants
+    that differ from the controller's model (:data:`VARIANTS`), all against the controller
+    designed for the nominal robot (the node's defaults)."""
     controller = ControllerConfig.from_parameters({})
     design = controller_design(controller)
     base = PlantConfig.from_parameters({"engine": "mujoco"})
-    scales = scales or [
-        ("nominal", 1.0, 1.0, "spheres"),
-        ("masses +10 %", 1.1, 1.0, "spheres"), ("masses -10 %", 0.9, 1.0, "spheres"),
-        ("masses +20 %", 1.2, 1.0, "spheres"), ("masses -20 %", 0.8, 1.0, "spheres"),
-        ("lengths +10 %", 1.0, 1.1, "spheres"), ("lengths -10 %", 1.0, 0.9, "spheres"),
-        ("lengths +20 %", 1.0, 1.2, "spheres"), ("lengths -20 %", 1.0, 0.8, "spheres"),
-        ("mass along the links", 1.0, 1.0, "rods"),
-    ]
+    rate, limits = controller.control_rate_hz, controller.acceleration_limits
     rows = []
-    for name, mass, length, distribution in scales:
-        make = mujoco_factory(_scaled(base, mass, length), distribution)
-        run = closed_loop(make(), design, DEFAULT_STEP, duration, controller.control_rate_hz,
-                          controller.acceleration_limits)
+    for name, masses, lengths, upper, distribution in variants:
+        make = mujoco_factory(_scaled(base, masses, lengths, upper), distribution)
+        run = closed_loop(make(), design, DEFAULT_STEP, duration, rate, limits)
         tail = run.t >= run.t[-1] - 0.5
         forward = backward = math.nan
         if pushes:
             forward = largest_hip_push(make, design, 1.0, tolerance=push_tolerance,
-                                       control_rate_hz=controller.control_rate_hz,
-                                       limits=controller.acceleration_limits)
+                                       control_rate_hz=rate, limits=limits)
             backward = largest_hip_push(make, design, -1.0, tolerance=push_tolerance,
-                                        control_rate_hz=controller.control_rate_hz,
-                                        limits=controller.acceleration_limits)
+                                        control_rate_hz=rate, limits=limits)
         rows.append(RobustnessRow(
             name=name, metrics=run.metrics, fell=run.fell,
-            final_tilt=float(np.max(run.tilt[tail])), final_slip=float(run.slip[-1]),
+            final_tilt=float(np.max(run.tilt[tail])), final_slip=float(np.max(run.slip)),
             cop_error=float(np.max(np.abs(run.p[tail] - run.p_ref[tail]))),
             push_forward=forward, push_backward=backward))
     return rows
+
+
+def markdown(rows: Sequence[RobustnessRow]) -> str:
+    """The table of docs/mujoco.md."""
+    lines = ["| plant (controller: nominal) | rise [s] | settling 2 % [s] | undershoot [mm] | "
+             "CoP error end [mm] | tilt end [deg] | slip max [mm] | hip push fwd [N·s] | "
+             "hip push back [N·s] |",
+             "| --- | --- | --- | --- | --- | --- | --- | --- | --- |"]
+    for r in rows:
+        m = r.metrics
+        if m is None:
+            lines.append(f"| {r.name} | fell | | | | | | | |")
+            continue
+        lines.append(
+            f"| {r.name} | {m.rise_time:.2f} | {m.settling_time:.2f} | "
+            f"{1e3 * m.undershoot:.1f} | {1e3 * r.cop_error:.2f} | "
+            f"{math.degrees(r.final_tilt):.4f} | {1e3 * r.final_slip:.3f} | "
+            f"{r.push_forward:.2f} | {r.push_backward:.2f} |")
+    return "\n".join(lines)
+
+
+if __name__ == "__main__":  # python -m zmp_balance.analysis.rigid_body: the docs' table
+    print(markdown(robustness_table()))

@@ -97,8 +97,10 @@ SOLIMP = " ".join(repr(x) for x in CONTACT_SOLIMP)
 SETTLE_TIME = 0.3
 """Seconds the constructor lets the foot settle into the soft floor, joints held."""
 
-_DIVERGENCE_WARNINGS = (mujoco.mjtWarning.mjWARN_BADQPOS, mujoco.mjtWarning.mjWARN_BADQVEL,
-                        mujoco.mjtWarning.mjWARN_BADQACC)
+_BADQPOS = int(mujoco.mjtWarning.mjWARN_BADQPOS)
+_BADQVEL = int(mujoco.mjtWarning.mjWARN_BADQVEL)
+_BADQACC = int(mujoco.mjtWarning.mjWARN_BADQACC)
+_DIVERGENCE_WARNINGS = (_BADQPOS, _BADQVEL, _BADQACC)
 
 
 def _f(x: float) -> str:
@@ -369,7 +371,12 @@ class MujocoPlant(PlantEngine):
         """[θ1, θ2, θ̇1, θ̇2] at which the last contact forces and sensors were computed."""
         self._cop = float(self._com_x())
         self._normal = 0.0
+        self._cos_fall = math.cos(FALL_TILT)
+        self._limb_geoms = frozenset(
+            g for g in range(m.ngeom) if m.geom_bodyid[g] not in (ix.foot_body, 0))
+        self._fresh = False
         self._measure()
+        self._check_fall()
 
     # -- set-up --------------------------------------------------------------------------
 
@@ -451,19 +458,25 @@ class MujocoPlant(PlantEngine):
                   float(d.qvel[ix.ankle_v]), float(d.qvel[ix.waist_v]))
         a1, a2 = self.acceleration(before[2], before[3])
         self._physics(a1, a2)
-        for warning in _DIVERGENCE_WARNINGS:
-            if d.warning[warning].number:
-                d.warning[warning].number = 0
-                raise PlantDivergedError(
-                    f"mujoco diverged at t = {self.time:.4f} s: "
-                    f"{mujoco.mjtWarning(warning).name} (the state went non-finite or huge; "
-                    f"try a higher physics_rate_hz or lower torque limits)")
-        if not (np.all(np.isfinite(d.qpos)) and np.all(np.isfinite(d.qvel))):
+        # MuJoCo checks every qpos/qvel/qacc itself: on a NaN or |x| > 1e10 it warns and
+        # resets the state silently. A warning here is a blow-up, never a reset to go on from.
+        counts = d.warning.number
+        if counts[_BADQPOS] or counts[_BADQVEL] or counts[_BADQACC]:
+            names = [mujoco.mjtWarning(w).name for w in _DIVERGENCE_WARNINGS if counts[w]]
+            counts[:] = 0
+            raise PlantDivergedError(
+                f"mujoco diverged at t = {self.time:.4f} s: {', '.join(names)} (the state went "
+                f"non-finite or huge; try a higher physics_rate_hz or lower torque limits)")
+        q1, q2, v1, v2 = (d.qpos[ix.ankle_q], d.qpos[ix.waist_q], d.qvel[ix.ankle_v],
+                          d.qvel[ix.waist_v])
+        if not (math.isfinite(q1) and math.isfinite(q2) and math.isfinite(v1)
+                and math.isfinite(v2)):
             raise PlantDivergedError(f"mujoco diverged at t = {self.time:.4f} s: "
-                                     f"non-finite state")
+                                     f"non-finite joint state")
         self.force_state = before
         self.a = (float(d.qacc[ix.ankle_v]), float(d.qacc[ix.waist_v]))
-        self._measure()
+        self._fresh = False
+        self._check_fall()
 
     # -- outputs -------------------------------------------------------------------------
 
@@ -471,49 +484,66 @@ class MujocoPlant(PlantEngine):
         """x of the whole robot's centre of mass in the floor frame [m]."""
         return float(self.data.subtree_com[0][0])
 
+    def _check_fall(self) -> None:
+        """Fallen: the sole tilted past FALL_TILT, or a geom of another body touches the floor
+        (cheap enough for every step; the sensors are worked out only when sampled)."""
+        d, ix = self.data, self._ix
+        if d.xmat[ix.foot_body][8] < self._cos_fall:
+            self.fallen = True
+            self.fall_reason = f"sole tilted more than {math.degrees(FALL_TILT):.0f} deg"
+        elif d.ncon:
+            floor, limbs = ix.floor_geom, self._limb_geoms
+            for g1, g2 in d.contact.geom.tolist():
+                if (g1 == floor and g2 in limbs) or (g2 == floor and g1 in limbs):
+                    self.fallen = True
+                    self.fall_reason = "a body other than the foot touches the floor"
+                    break
+
     def _measure(self) -> None:
-        """CoP and F/T from the contact forces and sensors of the last step; fall detection."""
-        m, d, ix = self.model, self.data, self._ix
-        force6 = self._wrench
+        """CoP and F/T from the contact forces and sensors of the last step (once per step)."""
+        if self._fresh:
+            return
+        self._fresh = True
+        d, ix = self.data, self._ix
         total = moment = 0.0
-        other = False
-        for k in range(d.ncon):
-            contact = d.contact[k]
-            g1, g2 = int(contact.geom1), int(contact.geom2)
-            if ix.floor_geom not in (g1, g2):
-                continue
-            g = g2 if g1 == ix.floor_geom else g1
-            mujoco.mj_contactForce(m, d, k, force6)
-            # Contact frame rows: normal first; world force on geom2 from geom1 = frameᵀ f.
-            world = np.asarray(contact.frame).reshape(3, 3).T @ force6[:3]
-            if g1 != ix.floor_geom:
-                world = -world  # the force on the robot's geom, whichever order
-            if g in ix.sole_geoms:
-                x, z = contact.pos[0], contact.pos[2]
-                total += world[2]
-                moment += x * world[2] - z * world[0]
-            elif int(m.geom_bodyid[g]) != ix.foot_body and world[2] > CONTACT_FORCE:
-                other = True
+        if d.ncon:
+            contacts = d.contact
+            floor, sole = ix.floor_geom, ix.sole_geoms
+            efc = d.efc_force
+            for (g1, g2), frame, pos, dim, adr in zip(
+                    contacts.geom.tolist(), contacts.frame.tolist(), contacts.pos.tolist(),
+                    contacts.dim.tolist(), contacts.efc_address.tolist(), strict=True):
+                if not ((g1 == floor and g2 in sole) or (g2 == floor and g1 in sole)):
+                    continue
+                # Elliptic cone: efc_force holds the contact-frame force (normal, tangents);
+                # the frame's rows are the normal and tangent axes in world coordinates.
+                fn = efc[adr]
+                fx, fz = frame[0] * fn, frame[2] * fn
+                if dim > 1:
+                    t1, t2 = efc[adr + 1], efc[adr + 2]
+                    fx += frame[3] * t1 + frame[6] * t2
+                    fz += frame[5] * t1 + frame[8] * t2
+                if g1 != floor:
+                    fx, fz = -fx, -fz  # the force on the sole, whichever order
+                total += fz
+                moment += pos[0] * fz - pos[2] * fx
         self._normal = float(total)
         if total > CONTACT_FORCE:
             self._cop = float(moment / total) - float(self.origin[0])
         rotation = d.xmat[ix.foot_body].reshape(3, 3)
         self._tilt = float(math.acos(max(-1.0, min(1.0, rotation[2, 2]))))
-        site_rotation = d.site_xmat[ix.site].reshape(3, 3)
-        to_foot = rotation.T @ site_rotation
+        to_foot = rotation.T @ d.site_xmat[ix.site].reshape(3, 3)
         sensor = d.sensordata
         self._force = to_foot @ sensor[ix.force_adr:ix.force_adr + 3]
         self._torque = to_foot @ sensor[ix.torque_adr:ix.torque_adr + 3]
-        if not self.fallen and (self._tilt > FALL_TILT or other):
-            self.fallen = True
-            self.fall_reason = (f"sole tilted {math.degrees(self._tilt):.1f} deg" if not other
-                                else "a body other than the foot touches the floor")
 
     def cop(self) -> float:
         """True centre of pressure x [m] in the floor frame (the last one while airborne)."""
+        self._measure()
         return self._cop
 
     def foot_state(self) -> FootState:
+        self._measure()
         d, ix = self.data, self._ix
         slip = float(np.hypot(*(d.xpos[ix.foot_body][:2] - self.origin)))
         return FootState(tilt=self._tilt, slip=slip, in_contact=self._normal > CONTACT_FORCE,
@@ -528,6 +558,7 @@ class MujocoPlant(PlantEngine):
     def at_support_edge(self, zmp: float | None = None) -> bool:
         """True while the CoP is on or past an end of the sole (relative to where the foot is
         now), or the foot is off the floor."""
+        self._measure()
         if self._normal <= CONTACT_FORCE:
             return True
         p = self._cop if zmp is None else zmp
@@ -538,6 +569,7 @@ class MujocoPlant(PlantEngine):
         """What the sensors report now (seeded noise on angles, rates and ZMP)."""
         cfg = self.config
         theta1, theta2, dtheta1, dtheta2 = self.state()
+        self._measure()
         p = self._cop
         gauss = self._rng.gauss
         sp, sv, sz = cfg.joint_position_std, cfg.joint_velocity_std, cfg.zmp_std

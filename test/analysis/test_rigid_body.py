@@ -1,0 +1,125 @@
+"""The offline closed loop against plant engines: the point-mass engine reproduces the
+independent loop of analysis.simulation; the default MuJoCo robot tracks the paper's step
+with its foot flat and in place; pushes; the bisection of the largest push."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from zmp_balance.analysis.rigid_body import (
+    Push,
+    closed_loop,
+    controller_design,
+    largest_hip_push,
+    mujoco_factory,
+    recovered,
+)
+from zmp_balance.analysis.simulation import DEFAULT_STEP, simulate_sampled
+from zmp_balance.control.reference import ReferenceProfile
+from zmp_balance.params import ControllerConfig, PlantConfig
+from zmp_balance.plants.base import FootState, PlantDivergedError, PlantEngine, PlantSample
+from zmp_balance.plants.point_mass import PlantSimulator
+
+DESIGN = controller_design()
+STAND = ReferenceProfile("constant", value=0.0)
+
+
+def mujoco_plant():
+    return mujoco_factory(PlantConfig.from_parameters({"engine": "mujoco"}))()
+
+
+def test_the_design_is_the_controller_nodes():
+    config = ControllerConfig.from_parameters({})
+    from zmp_balance.nodes.controller import design_for  # the node's own (imports rclpy types)
+
+    assert np.array_equal(controller_design(config).K, design_for(config).K)
+
+
+def test_the_point_mass_engine_in_the_loop_reproduces_simulate_sampled():
+    plant = PlantSimulator(PlantConfig.from_parameters({}))
+    run = closed_loop(plant, DESIGN, DEFAULT_STEP, 4.0)
+    reference = simulate_sampled(DESIGN, ControllerConfig.from_parameters({}).robot,
+                                 DEFAULT_STEP, duration=4.0, rate_hz=500.0,
+                                 limits=(10.0, 30.0))
+    # simulate_sampled logs every physics step (1 kHz), closed_loop every control step.
+    assert run.theta == pytest.approx(reference.theta[::2], abs=1e-12)
+    assert run.dtheta == pytest.approx(reference.dtheta[::2], abs=1e-12)
+    assert run.u == pytest.approx(reference.u[::2], abs=1e-12)
+    assert run.metrics.rise_time == pytest.approx(reference.metrics.rise_time, abs=2e-3)
+
+
+def test_the_default_mujoco_robot_tracks_the_step_with_the_foot_flat_and_in_place():
+    run = closed_loop(mujoco_plant(), DESIGN, DEFAULT_STEP, 6.0)
+    assert not run.fell and run.in_contact.all()
+    m = run.metrics
+    assert m.settling_time < 4.0  # then within 2 % of the step for good (StepMetrics)
+    settled = run.t >= m.settling_time + 0.01
+    assert np.all(np.abs(run.p[settled] - 0.1) <= 0.02 * 0.1)
+    assert run.tilt.max() < math.radians(0.5)
+    assert run.slip.max() < 5e-3
+    # The point masses' loop and the rigid bodies' agree to what the spheres' inertia and
+    # the light foot shift (docs/mujoco.md): rise within 2 %, undershoot within 1 mm.
+    point_mass = closed_loop(PlantSimulator(PlantConfig.from_parameters({})), DESIGN,
+                             DEFAULT_STEP, 6.0).metrics
+    assert m.rise_time == pytest.approx(point_mass.rise_time, rel=0.02)
+    assert m.undershoot == pytest.approx(point_mass.undershoot, abs=1e-3)
+
+
+def test_a_moderate_hip_push_is_recovered_and_a_large_one_falls():
+    gentle = closed_loop(mujoco_plant(), DESIGN, STAND, 4.0, pushes=[Push(0.5, hip=10.0)])
+    assert recovered(gentle)
+    assert gentle.theta[:, 0].max() > 0.02  # it did lean forward, and came back
+    hard = closed_loop(mujoco_plant(), DESIGN, STAND, 4.0, pushes=[Push(0.5, hip=80.0)])
+    assert hard.fell and not recovered(hard)
+    assert hard.t[-1] < 4.0  # the run stops at the fall
+
+
+class _Threshold(PlantEngine):
+    """A fake engine that falls when pushed harder than ``limit`` N·s (bisection check)."""
+
+    def __init__(self, limit: float) -> None:
+        super().__init__(PlantConfig.from_parameters({}))
+        self.limit = limit
+        self.down = False
+
+    def push_hip(self, impulse: float) -> bool:
+        self.down = abs(impulse) > self.limit
+        return True
+
+    def push(self, d1: float, d2: float) -> bool:
+        return True
+
+    def step(self) -> None:
+        self.time += self.h
+        if self.limit < 0:
+            raise PlantDivergedError("fake blow-up")
+
+    def sample(self) -> PlantSample:
+        return PlantSample(0.0, 0.0, 0.0, 0.0, 0.0, 0.0, False, True,
+                           foot=FootState(fallen=self.down))
+
+
+def test_the_bisection_finds_the_largest_recovered_push_to_the_tolerance():
+    found = largest_hip_push(lambda: _Threshold(7.3), DESIGN, settle=0.6, high=50.0,
+                             tolerance=0.1)
+    assert 7.2 <= found <= 7.3
+    assert largest_hip_push(lambda: _Threshold(99.0), DESIGN, settle=0.6, high=50.0) == 50.0
+
+
+def test_a_blow_up_ends_the_run_with_its_message():
+    run = closed_loop(_Threshold(-1.0), DESIGN, STAND, 1.0)
+    assert run.diverged == "fake blow-up" and run.fell and len(run.t) == 1
+
+
+def test_the_largest_mujoco_push_is_recovered_and_a_little_more_is_not():
+    tolerance = 4.0
+    found = largest_hip_push(mujoco_plant, DESIGN, -1.0, settle=3.0, high=40.0,
+                             tolerance=tolerance)
+    assert found > 0.0
+    for impulse, expected in ((found, True), (found + tolerance, False)):
+        run = closed_loop(mujoco_plant(), DESIGN, STAND, 3.5,
+                          pushes=[Push(0.5, hip=-impulse)])
+        assert recovered(run) is expected
