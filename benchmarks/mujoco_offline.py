@@ -1,0 +1,86 @@
+"""Offline speed of the MuJoCo engine in the closed loop, against real time and the point mass.
+
+Run: ``python -m benchmarks.mujoco_offline [--duration 10] [--repeats 5] [--json FILE]`` from
+the repository root.
+
+Both runs are :func:`zmp_balance.analysis.rigid_body.closed_loop`: the controller core
+(ServoController, the node's discrete gain at 500 Hz) against the plant engine at 1 kHz, the
+paper's 0.1 m ZMP step, ``duration`` s of simulated time. Reported per engine: the median and
+best wall time of ``repeats`` runs (plant construction excluded, MuJoCo's settling included in
+neither), the real-time factor (simulated / wall, from the median) and the MuJoCo run's cost
+as a ratio to the point mass's measured in the same run, so a busy machine shows in both.
+Target: MuJoCo at least 10x faster than real time.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import statistics
+import sys
+import time
+from pathlib import Path
+
+from zmp_balance.analysis.rigid_body import closed_loop, controller_design, mujoco_factory
+from zmp_balance.analysis.simulation import DEFAULT_STEP
+from zmp_balance.params import PlantConfig
+from zmp_balance.plants.point_mass import PlantSimulator
+
+TARGET_REAL_TIME_FACTOR = 10.0
+
+
+def _time(make, design, duration: float, repeats: int) -> tuple[float, float, bool]:
+    samples = []
+    fell = False
+    for _ in range(repeats):
+        plant = make()
+        start = time.perf_counter()
+        run = closed_loop(plant, design, DEFAULT_STEP, duration)
+        samples.append(time.perf_counter() - start)
+        fell = fell or run.fell
+    return statistics.median(samples), min(samples), fell
+
+
+def measure(duration: float = 10.0, repeats: int = 5) -> dict[str, float]:
+    design = controller_design()
+    point_mass = lambda: PlantSimulator(PlantConfig.from_parameters({}))  # noqa: E731
+    mujoco = mujoco_factory(PlantConfig.from_parameters({"engine": "mujoco"}))
+    pm_median, pm_best, _ = _time(point_mass, design, duration, repeats)
+    mj_median, mj_best, fell = _time(mujoco, design, duration, repeats)
+    return {
+        "duration": duration, "repeats": repeats,
+        "point_mass_median_s": pm_median, "point_mass_best_s": pm_best,
+        "mujoco_median_s": mj_median, "mujoco_best_s": mj_best,
+        "point_mass_real_time_factor": duration / pm_median,
+        "mujoco_real_time_factor": duration / mj_median,
+        "mujoco_to_point_mass": mj_median / pm_median,
+        "mujoco_fell": fell,
+    }
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="python -m benchmarks.mujoco_offline",
+                                     description=__doc__.splitlines()[0])
+    parser.add_argument("--duration", type=float, default=10.0, help="simulated seconds")
+    parser.add_argument("--repeats", type=int, default=5)
+    parser.add_argument("--json", metavar="FILE", help="also write the figures here")
+    args = parser.parse_args(argv)
+    r = measure(args.duration, args.repeats)
+    print(f"closed loop, {r['duration']:g} s simulated (500 Hz control, 1 kHz physics), "
+          f"median of {r['repeats']} [best]:")
+    print(f"  point mass: {r['point_mass_median_s']:.3f} s [{r['point_mass_best_s']:.3f}] "
+          f"= {r['point_mass_real_time_factor']:.0f}x real time")
+    print(f"  mujoco:     {r['mujoco_median_s']:.3f} s [{r['mujoco_best_s']:.3f}] "
+          f"= {r['mujoco_real_time_factor']:.1f}x real time, "
+          f"{r['mujoco_to_point_mass']:.1f}x the point mass's cost")
+    ok = r["mujoco_real_time_factor"] >= TARGET_REAL_TIME_FACTOR and not r["mujoco_fell"]
+    print(f"  target >= {TARGET_REAL_TIME_FACTOR:g}x real time: {'met' if ok else 'MISSED'}")
+    if args.json:
+        path = Path(args.json)
+        path.parent.mkdir(parents=True, exist_ok=True)
+        path.write_text(json.dumps(r, indent=2))
+    return 0 if ok else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())
