@@ -152,16 +152,20 @@ def test_slow_motions_give_the_point_mass_zmp_within_the_inertia_and_foot_bound(
     # p swings about ±0.04 m: inside the sole (heel at −0.05 m).
     amplitude1, amplitude2, omega = 0.03, -0.05, 2.0
     plant = make(initial_state=[0.0, 0.0, amplitude1 * omega, amplitude2 * omega])
-    worst_exact = worst_pm = worst_bound = worst_ft = 0.0
+    worst_exact = worst_pm = worst_bound = worst_ft = worst_pitched = 0.0
     tilt = 0.0
     for _ in range(3000):
         t = plant.time
         a1 = -amplitude1 * omega**2 * math.sin(omega * t)
         a2 = -amplitude2 * omega**2 * math.sin(omega * t)
+        rotation = plant.data.xmat[plant._ix.foot_body].reshape(3, 3)
+        pitch = math.atan2(rotation[0, 2], rotation[2, 2])  # the foot's, on the soft floor
         plant.command(a1, a2, t)
         plant.step()
         state = plant.force_state
         exact, total = _expected_cop(*state, a1, a2)
+        pitched, _ = _expected_cop(state[0] + pitch, *state[1:], a1, a2)
+        worst_pitched = max(worst_pitched, abs(plant.cop() - pitched))
         point_mass = nonlinear_zmp(_ROBOT, *state, a1, a2)
         s = plant.sample()
         tilt = max(tilt, s.foot.tilt)
@@ -180,6 +184,7 @@ def test_slow_motions_give_the_point_mass_zmp_within_the_inertia_and_foot_bound(
     # Left over: the foot's pitch on the compliant floor tilts the robot (CoM height × tilt).
     residual = 1.3 * tilt + 2e-5
     assert worst_exact < residual
+    assert worst_pitched < 5e-5  # with the foot's pitch in the lean: 30 µm left (soft contact)
     assert worst_pm < residual
     assert worst_bound < 1e-3  # the point-mass model is right to 1 mm for slow motions
     assert worst_ft < residual
@@ -367,3 +372,15 @@ def test_samples_are_finite_and_noise_is_seeded():
     sa, sb = a.sample(), b.sample()
     assert sa == sb and sa.zmp != sa.zmp_true
     assert all(math.isfinite(x) for x in (*sa.force, *sa.torque, sa.zmp, sa.theta1))
+
+
+def test_a_limb_on_the_floor_is_a_fall_even_with_the_sole_flat():
+    # The same robot with the lower link's capsule reaching below the floor at the ankle.
+    text = robot_mjcf(config()).replace('fromto="0 0 0.1 0 0 1.0"', 'fromto="0 0 -0.05 0 0 1.0"')
+    assert 'fromto="0 0 -0.05' in text
+    plant = MujocoPlant(config(), mjcf=text)
+    s = plant.sample()
+    assert s.foot.fallen and s.foot.tilt < engine.FALL_TILT
+    assert "other than the foot" in plant.fall_reason
+    upright = make().sample()
+    assert not upright.foot.fallen

@@ -358,6 +358,9 @@ class MujocoPlant(PlantEngine):
         """Hinge torques [N·m] applied in the last step."""
         self.fallen = False
         self.fall_reason = ""
+        self._cos_fall = math.cos(FALL_TILT)
+        self._limb_geoms = frozenset(
+            g for g in range(m.ngeom) if m.geom_bodyid[g] not in (ix.foot_body, 0))
         theta1, theta2, dtheta1, dtheta2 = config.initial_state
         d.qpos[ix.ankle_q], d.qpos[ix.waist_q] = theta1, theta2
         mujoco.mj_forward(m, d)
@@ -371,9 +374,6 @@ class MujocoPlant(PlantEngine):
         """[θ1, θ2, θ̇1, θ̇2] at which the last contact forces and sensors were computed."""
         self._cop = float(self._com_x())
         self._normal = 0.0
-        self._cos_fall = math.cos(FALL_TILT)
-        self._limb_geoms = frozenset(
-            g for g in range(m.ngeom) if m.geom_bodyid[g] not in (ix.foot_body, 0))
         self._fresh = False
         self._measure()
         self._check_fall()
@@ -387,6 +387,12 @@ class MujocoPlant(PlantEngine):
         q1, q2 = float(d.qpos[ix.ankle_q]), float(d.qpos[ix.waist_q])
         for _ in range(round(SETTLE_TIME / m.opt.timestep)):
             self._physics(0.0, 0.0)
+            if d.warning.number[list(_DIVERGENCE_WARNINGS)].any():
+                raise PlantDivergedError("mujoco diverged while the foot settled on the floor "
+                                         "at start (check the model's masses and contacts)")
+            self._check_fall()
+            if self.fallen:  # e.g. a limb in the floor: report it, do not fix it up
+                return
             d.qpos[ix.ankle_q], d.qpos[ix.waist_q] = q1, q2
             d.qvel[ix.ankle_v] = d.qvel[ix.waist_v] = 0.0
         d.qvel[ix.foot_v:ix.foot_v + 6] = 0.0
