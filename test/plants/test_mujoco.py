@@ -253,7 +253,8 @@ def test_a_gentle_lean_past_the_toe_tips_the_foot_forward():
         if s.foot.fallen:
             break
         cop_max = max(cop_max, s.zmp_true)
-    assert s.foot.fallen
+    assert s.foot.fallen and "tilted" in plant.fall_reason
+    assert engine.FALL_TILT < s.foot.tilt < engine.FALL_TILT + 0.02  # caught as it passed 20°
     assert cop_max == pytest.approx(TOE, abs=2e-3)  # the CoP rode the toe edge as it tipped
 
 
@@ -384,3 +385,50 @@ def test_a_limb_on_the_floor_is_a_fall_even_with_the_sole_flat():
     assert "other than the foot" in plant.fall_reason
     upright = make().sample()
     assert not upright.foot.fallen
+
+
+def test_the_zmp_frame_is_the_initial_sole_origin_wherever_the_model_puts_the_foot():
+    text = robot_mjcf(config()).replace('<body name="foot" pos="0 0 0">',
+                                        '<body name="foot" pos="0.3 -0.2 0">')
+    assert 'pos="0.3 -0.2 0"' in text
+    shifted = MujocoPlant(config(), mjcf=text)
+    plain = make()
+    for plant in (shifted, plain):
+        plant.command(0.2, -0.3, plant.time)
+        for _ in range(300):
+            plant.step()
+    a, b = shifted.sample(), plain.sample()
+    assert a.zmp == pytest.approx(b.zmp, abs=1e-9)
+    assert a.foot.slip == pytest.approx(b.foot.slip, abs=1e-9)
+    assert a.force == pytest.approx(b.force, abs=1e-6)
+
+
+@pytest.mark.parametrize("source", ["generated", "urdf"])
+def test_on_a_slippery_floor_the_foot_slides_with_coulomb_friction(tmp_path, source):
+    # Swinging back at 0.5 rad/s² puts the CoP at −D1 · 0.5 = 0.087 m (on the sole) and needs
+    # a traction F_x / F_z = (x_com − p) / z_com ≈ 0.087 / 1.3 = 0.067: above μ = 0.02, far
+    # below μ = 1. (A forward swing would tip the foot over the heel first.)
+    mu = 0.02
+    model = {} if source == "generated" else {"mujoco.model_file": _urdf(tmp_path)}
+    slippery = make(**{"mujoco.friction": mu, **model})
+    grippy = make(**model)
+    ratios = []
+    for plant in (slippery, grippy):
+        plant.command(-0.5, 0.0, plant.time)
+        for _ in range(150):
+            plant.step()
+            if plant is slippery:
+                fx = fz = 0.0
+                wrench = np.zeros(6)
+                for k in range(plant.data.ncon):
+                    mujoco.mj_contactForce(plant.model, plant.data, k, wrench)
+                    frame = plant.data.contact[k].frame.reshape(3, 3)
+                    world = frame.T @ wrench[:3]
+                    fx, fz = fx + world[0], fz + world[2]
+                if fz > 100.0:
+                    ratios.append(abs(fx) / fz)
+    assert slippery.sample().foot.slip > 1e-3
+    assert grippy.sample().foot.slip < 1e-4
+    # Sliding: the traction stays on Coulomb's cone, never outside it.
+    assert max(ratios) <= mu * 1.001
+    assert float(np.median(ratios)) == pytest.approx(mu, rel=0.01)

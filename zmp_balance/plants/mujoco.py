@@ -499,8 +499,10 @@ class MujocoPlant(PlantEngine):
             self.fall_reason = f"sole tilted more than {math.degrees(FALL_TILT):.0f} deg"
         elif d.ncon:
             floor, limbs = ix.floor_geom, self._limb_geoms
-            for g1, g2 in d.contact.geom.tolist():
-                if (g1 == floor and g2 in limbs) or (g2 == floor and g1 in limbs):
+            contacts = d.contact
+            for (g1, g2), adr in zip(contacts.geom.tolist(), contacts.efc_address.tolist(),
+                                     strict=True):
+                if adr >= 0 and ((g1 == floor and g2 in limbs) or (g2 == floor and g1 in limbs)):
                     self.fallen = True
                     self.fall_reason = "a body other than the foot touches the floor"
                     break
@@ -519,8 +521,8 @@ class MujocoPlant(PlantEngine):
             for (g1, g2), frame, pos, dim, adr in zip(
                     contacts.geom.tolist(), contacts.frame.tolist(), contacts.pos.tolist(),
                     contacts.dim.tolist(), contacts.efc_address.tolist(), strict=True):
-                if not ((g1 == floor and g2 in sole) or (g2 == floor and g1 in sole)):
-                    continue
+                if adr < 0 or not ((g1 == floor and g2 in sole) or (g2 == floor and g1 in sole)):
+                    continue  # adr < 0: a contact within the margin but not (yet) a constraint
                 # Elliptic cone: efc_force holds the contact-frame force (normal, tangents);
                 # the frame's rows are the normal and tangent axes in world coordinates.
                 fn = efc[adr]
