@@ -432,3 +432,22 @@ def test_on_a_slippery_floor_the_foot_slides_with_coulomb_friction(tmp_path, sou
     # Sliding: the traction stays on Coulomb's cone, never outside it.
     assert max(ratios) <= mu * 1.001
     assert float(np.median(ratios)) == pytest.approx(mu, rel=0.01)
+
+
+def test_a_sole_on_a_body_welded_to_the_foot_is_the_foot():
+    # The sole box moved into a joint-less child body of the foot, named by the body.
+    text = robot_mjcf(config())
+    start = text.index('      <geom name="sole"')
+    end = text.index("/>", start) + 2
+    sole = text[start:end].replace('name="sole"', 'name="sole_box"')
+    text = text[:start] + '<body name="sole_plate">' + sole + "</body>" + text[end:]
+    welded = MujocoPlant(config(**{"mujoco.sole": "sole_plate"}), mjcf=text)
+    a, b = welded.sample(), make().sample()
+    assert not a.foot.fallen and a.foot.in_contact
+    assert a.zmp == pytest.approx(b.zmp, abs=1e-6)  # another body tree: solver round-off only
+
+
+def test_a_sole_off_the_foot_is_a_parameter_error():
+    with pytest.raises(ParameterError) as info:
+        make(**{"mujoco.sole": "lower_link_geom"})
+    assert info.value.name == "mujoco.sole" and "must be on the foot" in str(info.value)

@@ -195,6 +195,7 @@ class _Indices:
     foot_v: int
     floor_geom: int
     sole_geoms: frozenset[int]
+    foot_bodies: frozenset[int]
     force_adr: int
     torque_adr: int
     site: int
@@ -206,18 +207,16 @@ def _error(name: str, value: object, rule: str) -> ParameterError:
 
 def _build_spec(config: PlantConfig, mjcf: str | None) -> mujoco.MjSpec:
     options = config.mujoco
-    if mjcf is not None:
-        return mujoco.MjSpec.from_string(mjcf)
-    if not options.model_file:
-        return mujoco.MjSpec.from_string(robot_mjcf(config))
-    path = Path(options.model_file)
     try:
-        spec = mujoco.MjSpec.from_file(str(path))
+        if mjcf is not None:
+            return mujoco.MjSpec.from_string(mjcf)
+        if not options.model_file:
+            return mujoco.MjSpec.from_string(robot_mjcf(config))
+        return mujoco.MjSpec.from_file(str(Path(options.model_file)))
     except Exception as error:  # MuJoCo raises plain exceptions with long text
         first = str(error).strip().splitlines()[0] if str(error).strip() else type(error).__name__
-        raise _error("mujoco.model_file", options.model_file,
+        raise _error("mujoco.model_file", options.model_file or "(MJCF text)",
                      f"MuJoCo cannot load it: {first}") from None
-    return spec
 
 
 _MUJOCO_SOLREF = (0.02, 1.0)
@@ -287,8 +286,7 @@ def _prepare(config: PlantConfig, mjcf: str | None = None) -> tuple[mujoco.MjMod
         floors[0].name = "floor"
     floor_name = floors[0].name
     if not any(s.name == FT_SITE for s in spec.sites):
-        site = ankle_body.add_site(name=FT_SITE, pos=joints[ankle_name].pos, size=[0.01] * 3)
-        del site
+        ankle_body.add_site(name=FT_SITE, pos=joints[ankle_name].pos, size=[0.01] * 3)
     if not any(s.name == "ankle_ft_force" for s in spec.sensors):
         spec.add_sensor(name="ankle_ft_force", type=mujoco.mjtSensor.mjSENS_FORCE,
                         objtype=mujoco.mjtObj.mjOBJ_SITE, objname=FT_SITE)
@@ -297,7 +295,6 @@ def _prepare(config: PlantConfig, mjcf: str | None = None) -> tuple[mujoco.MjMod
     spec.option.timestep = 1.0 / config.physics_rate_hz
     spec.option.cone = mujoco.mjtCone.mjCONE_ELLIPTIC  # Coulomb's cone, not a pyramid
     spec.option.gravity = [0.0, 0.0, -config.robot.g]
-    sole_names = [g.name for g in sole_geoms]
     unnamed = [g for g in sole_geoms if not g.name]
     for k, geom in enumerate(unnamed):
         geom.name = f"{options.sole}_geom{k}"
@@ -323,13 +320,22 @@ def _prepare(config: PlantConfig, mjcf: str | None = None) -> tuple[mujoco.MjMod
     if int(model.site_bodyid[site_id]) != int(model.jnt_bodyid[ja]):
         raise _error("mujoco.model_file", options.model_file,
                      f"site '{FT_SITE}' must be on the body of joint '{ankle_name}'")
+    # The foot and whatever is welded to it (bodies below it without joints).
+    foot_bodies = {foot_id}
+    for body in range(foot_id + 1, model.nbody):  # MuJoCo numbers parents before children
+        if model.body_parentid[body] in foot_bodies and model.body_jntnum[body] == 0:
+            foot_bodies.add(body)
+    sole_ids = frozenset(name2id(model, obj.mjOBJ_GEOM, n) for n in sole_names)
+    if any(int(model.geom_bodyid[g]) not in foot_bodies for g in sole_ids):
+        raise _error("mujoco.sole", options.sole,
+                     f"must be on the foot (body '{foot_name}', the ankle joint's parent)")
     indices = _Indices(
         ankle_q=int(model.jnt_qposadr[ja]), waist_q=int(model.jnt_qposadr[jw]),
         ankle_v=int(model.jnt_dofadr[ja]), waist_v=int(model.jnt_dofadr[jw]),
         foot_body=foot_id, foot_q=int(model.jnt_qposadr[free]),
         foot_v=int(model.jnt_dofadr[free]),
         floor_geom=name2id(model, obj.mjOBJ_GEOM, floor_name),
-        sole_geoms=frozenset(name2id(model, obj.mjOBJ_GEOM, n) for n in sole_names),
+        sole_geoms=sole_ids, foot_bodies=frozenset(foot_bodies),
         force_adr=int(model.sensor_adr[force_id]), torque_adr=int(model.sensor_adr[torque_id]),
         site=site_id)
     return model, indices
@@ -359,8 +365,8 @@ class MujocoPlant(PlantEngine):
         self.fallen = False
         self.fall_reason = ""
         self._cos_fall = math.cos(FALL_TILT)
-        self._limb_geoms = frozenset(
-            g for g in range(m.ngeom) if m.geom_bodyid[g] not in (ix.foot_body, 0))
+        self._limb_geoms = frozenset(g for g in range(m.ngeom) if m.geom_bodyid[g] != 0
+                                     and m.geom_bodyid[g] not in ix.foot_bodies)
         theta1, theta2, dtheta1, dtheta2 = config.initial_state
         d.qpos[ix.ankle_q], d.qpos[ix.waist_q] = theta1, theta2
         mujoco.mj_forward(m, d)
