@@ -451,3 +451,14 @@ def test_a_sole_off_the_foot_is_a_parameter_error():
     with pytest.raises(ParameterError) as info:
         make(**{"mujoco.sole": "lower_link_geom"})
     assert info.value.name == "mujoco.sole" and "must be on the foot" in str(info.value)
+
+
+def test_without_commands_the_timeout_damping_brings_the_joints_to_rest():
+    plant = MujocoPlant(PlantConfig.from_parameters(
+        {"engine": "mujoco", "initial_state": [0.0, 0.0, 0.05, -0.08]}))
+    # PlantEngine's stepping drives this engine too: a 1 kHz timer calling advance_to.
+    assert sum(plant.advance_to(k * 1e-3) for k in range(1, 501)) == 500
+    # θ̈ = −4 θ̇ from the start (no command ever came): θ̇ = θ̇0 (1 − 4 h)^n ≈ θ̇0 e^(−4 t).
+    decay = (1.0 - 4.0 * 1e-3) ** 500
+    assert plant.state()[2:] == pytest.approx((0.05 * decay, -0.08 * decay), rel=0.01)
+    assert not plant.sample().commanded
