@@ -153,7 +153,7 @@ def test_slow_motions_give_the_point_mass_zmp_within_the_inertia_and_foot_bound(
     amplitude1, amplitude2, omega = 0.03, -0.05, 2.0
     plant = make(initial_state=[0.0, 0.0, amplitude1 * omega, amplitude2 * omega])
     worst_exact = worst_pm = worst_bound = worst_ft = worst_pitched = 0.0
-    tilt = 0.0
+    tilt = worst_fz = foot_speed = 0.0
     for _ in range(3000):
         t = plant.time
         a1 = -amplitude1 * omega**2 * math.sin(omega * t)
@@ -180,6 +180,10 @@ def test_slow_motions_give_the_point_mass_zmp_within_the_inertia_and_foot_bound(
         foot_x = plant.data.xpos[plant._ix.foot_body][0] - plant.origin[0]
         worst_ft = max(worst_ft, abs(px + foot_x - p)
                        - FOOT * G * abs(X_FOOT - p) / total)
+        # No chatter of the light foot: the sensor carries Σ m (z̈ + g) of the masses above,
+        # and the foot barely moves.
+        worst_fz = max(worst_fz, abs(s.force[2] - (total - FOOT * G)))
+        foot_speed = max(foot_speed, float(np.abs(plant.data.qvel[:6]).max()))
     assert tilt < 5e-4 and s.foot.in_contact and not s.foot.fallen
     # Left over: the foot's pitch on the compliant floor tilts the robot (CoM height × tilt).
     residual = 1.3 * tilt + 2e-5
@@ -188,6 +192,8 @@ def test_slow_motions_give_the_point_mass_zmp_within_the_inertia_and_foot_bound(
     assert worst_pm < residual
     assert worst_bound < 1e-3  # the point-mass model is right to 1 mm for slow motions
     assert worst_ft < residual
+    assert worst_fz < 0.1  # N of 687 N (0.06 seen: the foot's pitching on the soft floor)
+    assert foot_speed < 1e-3  # m/s and rad/s
 
 
 def test_a_small_hip_push_changes_the_joint_rates_by_the_inverse_inertia():
