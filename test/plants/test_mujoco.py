@@ -264,7 +264,8 @@ def test_a_gentle_lean_past_the_toe_tips_the_foot_forward():
     assert cop_max == pytest.approx(TOE, abs=2e-3)  # the CoP rode the toe edge as it tipped
 
 
-def test_a_blow_up_raises_plant_diverged_error_in_one_line():
+def test_a_blow_up_raises_plant_diverged_error_in_one_line(tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)  # MuJoCo writes MUJOCO_LOG.TXT into the working directory
     plant = make()
     plant.data.qvel[plant._ix.ankle_v] = 1e30
     with pytest.raises(PlantDivergedError) as info:
@@ -274,6 +275,7 @@ def test_a_blow_up_raises_plant_diverged_error_in_one_line():
     plant.data.qpos[plant._ix.waist_q] = math.nan
     with pytest.raises(PlantDivergedError):
         plant.step()
+    assert (tmp_path / "MUJOCO_LOG.TXT").exists()  # MuJoCo's own record of it
 
 
 URDF = """<?xml version="1.0"?>
