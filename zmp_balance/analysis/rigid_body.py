@@ -105,20 +105,10 @@ def closed_loop(plant: PlantEngine, design: LqDesign,
     dt = every * h
     n = round(duration / dt) + 1
     controller = ServoController(design.K, limits)
-    t = np.full(n, math.nan)
-    theta = np.zeros((n, 2))
-    dtheta = np.zeros((n, 2))
-    u = np.zeros((n, 2))
-    p = np.zeros(n)
-    p_ref = np.zeros(n)
-    tilt = np.zeros(n)
-    slip = np.zeros(n)
-    contact = np.zeros(n, dtype=bool)
-    fallen = np.zeros(n, dtype=bool)
+    rows: list[tuple] = []  # one tuple per period: cheaper than writing numpy rows
     pending = sorted(pushes, key=lambda push: push.time)
     start = plant.time
     diverged = ""
-    count = n
     for k in range(n):
         now = plant.time - start
         s = plant.sample()
@@ -126,15 +116,10 @@ def closed_loop(plant: PlantEngine, design: LqDesign,
         out = controller.step(s.theta1, s.theta2, s.dtheta1, s.dtheta2, s.zmp, r,
                               dt if k else 0.0)
         plant.command(out.u1, out.u2, plant.time)
-        t[k] = now
-        theta[k] = (s.theta1, s.theta2)
-        dtheta[k] = (s.dtheta1, s.dtheta2)
-        u[k] = (out.u1, out.u2)
-        p[k], p_ref[k] = s.zmp_true, r
-        tilt[k], slip[k] = s.foot.tilt, s.foot.slip
-        contact[k], fallen[k] = s.foot.in_contact, s.foot.fallen
-        if s.foot.fallen:
-            count = k + 1
+        foot = s.foot
+        rows.append((now, s.theta1, s.theta2, s.dtheta1, s.dtheta2, out.u1, out.u2,
+                     s.zmp_true, r, foot.tilt, foot.slip, foot.in_contact, foot.fallen))
+        if foot.fallen:
             break
         while pending and pending[0].time <= now + 0.5 * dt:
             push = pending.pop(0)
@@ -147,11 +132,11 @@ def closed_loop(plant: PlantEngine, design: LqDesign,
                 plant.step()
         except PlantDivergedError as error:
             diverged = str(error)
-            count = k + 1
             break
-    run = ClosedLoopRun(t[:count], theta[:count], dtheta[:count], u[:count], p[:count],
-                        p_ref[:count], tilt[:count], slip[:count], contact[:count],
-                        fallen[:count], diverged)
+    table = np.array(rows, dtype=float)
+    run = ClosedLoopRun(table[:, 0], table[:, 1:3], table[:, 3:5], table[:, 5:7], table[:, 7],
+                        table[:, 8], table[:, 9], table[:, 10], table[:, 11] > 0.5,
+                        table[:, 12] > 0.5, diverged)
     if (reference.kind == "step" and reference.amplitude and not run.fell
             and run.t[-1] > reference.step_time):
         run.metrics = step_metrics(run.t, run.p, run.theta, run.u, reference.amplitude,

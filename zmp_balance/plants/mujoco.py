@@ -374,6 +374,7 @@ class MujocoPlant(PlantEngine):
         d.qvel[ix.ankle_v], d.qvel[ix.waist_v] = dtheta1, dtheta2
         self.origin = np.array(d.xpos[ix.foot_body][:2])
         """Where the sole origin (foot body frame) stood on the floor after settling."""
+        self._origin_x, self._origin_y = (float(v) for v in self.origin)
         self.a = (0.0, 0.0)
         """Hinge accelerations [rad/s²] of the last step (MuJoCo's, not the command)."""
         self.force_state = (theta1, theta2, dtheta1, dtheta2)
@@ -523,7 +524,7 @@ class MujocoPlant(PlantEngine):
         if d.ncon:
             contacts = d.contact
             floor, sole = ix.floor_geom, ix.sole_geoms
-            efc = d.efc_force
+            efc = d.efc_force.tolist()  # plain floats: ~10x cheaper arithmetic than numpy's
             for (g1, g2), frame, pos, dim, adr in zip(
                     contacts.geom.tolist(), contacts.frame.tolist(), contacts.pos.tolist(),
                     contacts.dim.tolist(), contacts.efc_address.tolist(), strict=True):
@@ -541,15 +542,21 @@ class MujocoPlant(PlantEngine):
                     fx, fz = -fx, -fz  # the force on the sole, whichever order
                 total += fz
                 moment += pos[0] * fz - pos[2] * fx
-        self._normal = float(total)
+        self._normal = total
         if total > CONTACT_FORCE:
-            self._cop = float(moment / total) - float(self.origin[0])
-        rotation = d.xmat[ix.foot_body].reshape(3, 3)
-        self._tilt = float(math.acos(max(-1.0, min(1.0, rotation[2, 2]))))
-        to_foot = rotation.T @ d.site_xmat[ix.site].reshape(3, 3)
+            self._cop = moment / total - self._origin_x
+        rotation = d.xmat[ix.foot_body]
+        self._tilt = math.acos(max(-1.0, min(1.0, float(rotation[8]))))
+        # Site (sensor) axes -> foot axes, force and torque as rows in one product:
+        # f_foot = Rᵀ S f_site, i.e. rows f_siteᵀ (Sᵀ R).
         sensor = d.sensordata
-        self._force = to_foot @ sensor[ix.force_adr:ix.force_adr + 3]
-        self._torque = to_foot @ sensor[ix.torque_adr:ix.torque_adr + 3]
+        f, t = ix.force_adr, ix.torque_adr
+        rows = (sensor[f:f + 6].reshape(2, 3) if t == f + 3
+                else np.stack((sensor[f:f + 3], sensor[t:t + 3])))
+        wrench = (rows @ (d.site_xmat[ix.site].reshape(3, 3).T @ rotation.reshape(3, 3)))
+        self._force, self._torque = (tuple(row) for row in wrench.tolist())
+        x, y = d.xpos[ix.foot_body][:2].tolist()
+        self._slip = math.hypot(x - self._origin_x, y - self._origin_y)
 
     def cop(self) -> float:
         """True centre of pressure x [m] in the floor frame (the last one while airborne)."""
@@ -558,10 +565,8 @@ class MujocoPlant(PlantEngine):
 
     def foot_state(self) -> FootState:
         self._measure()
-        d, ix = self.data, self._ix
-        slip = float(np.hypot(*(d.xpos[ix.foot_body][:2] - self.origin)))
-        return FootState(tilt=self._tilt, slip=slip, in_contact=self._normal > CONTACT_FORCE,
-                         fallen=self.fallen)
+        return FootState(tilt=self._tilt, slip=self._slip,
+                         in_contact=self._normal > CONTACT_FORCE, fallen=self.fallen)
 
     def state(self) -> tuple[float, float, float, float]:
         """[θ1, θ2, θ̇1, θ̇2] now."""
@@ -597,7 +602,7 @@ class MujocoPlant(PlantEngine):
             zmp_true=p,
             at_support_edge=self.at_support_edge(p),
             commanded=not self.timed_out(),
-            force=(float(force[0]), float(force[1]), float(force[2])),
-            torque=(float(torque[0]), float(torque[1]), float(torque[2])),
+            force=force,
+            torque=torque,
             foot=self.foot_state(),
         )
