@@ -13,7 +13,7 @@ from zmp_balance.analysis.rigid_body import (
     Push,
     closed_loop,
     controller_design,
-    largest_hip_push,
+    largest_push,
     mujoco_factory,
     recovered,
 )
@@ -103,10 +103,10 @@ class _Threshold(PlantEngine):
 
 
 def test_the_bisection_finds_the_largest_recovered_push_to_the_tolerance():
-    found = largest_hip_push(lambda: _Threshold(7.3), DESIGN, settle=0.6, high=50.0,
+    found = largest_push(lambda: _Threshold(7.3), DESIGN, settle=0.6, high=50.0,
                              tolerance=0.1)
     assert 7.2 <= found <= 7.3
-    assert largest_hip_push(lambda: _Threshold(99.0), DESIGN, settle=0.6, high=50.0) == 50.0
+    assert largest_push(lambda: _Threshold(99.0), DESIGN, settle=0.6, high=50.0) == 50.0
 
 
 def test_a_blow_up_ends_the_run_with_its_message():
@@ -116,10 +116,24 @@ def test_a_blow_up_ends_the_run_with_its_message():
 
 def test_the_largest_mujoco_push_is_recovered_and_a_little_more_is_not():
     tolerance = 4.0
-    found = largest_hip_push(mujoco_plant, DESIGN, -1.0, settle=3.0, high=40.0,
+    found = largest_push(mujoco_plant, DESIGN, -1.0, settle=3.0, high=40.0,
                              tolerance=tolerance)
     assert found > 0.0
     for impulse, expected in ((found, True), (found + tolerance, False)):
         run = closed_loop(mujoco_plant(), DESIGN, STAND, 3.5,
                           pushes=[Push(0.5, hip=-impulse)])
         assert recovered(run) is expected
+
+
+def test_the_default_push_service_impulse_tips_the_free_foot_but_not_the_bolted_one():
+    # push.impulse [0.2, 0] rad/s: the point masses' ZMP swings to ~0.31 m, past the toe
+    # (0.2 m); the bolted-down point-mass foot does not care, the free MuJoCo foot tips.
+    impulse = tuple(PlantConfig.from_parameters({}).push_impulse)
+    bolted = closed_loop(PlantSimulator(PlantConfig.from_parameters({})), DESIGN, STAND, 4.5,
+                         pushes=[Push(0.5, joints=impulse)])
+    assert recovered(bolted) and bolted.p.max() > 0.3
+    free = closed_loop(mujoco_plant(), DESIGN, STAND, 4.5, pushes=[Push(0.5, joints=impulse)])
+    assert free.fell and free.p.max() == pytest.approx(0.2, abs=2e-3)  # the CoP at the toe
+    half = closed_loop(mujoco_plant(), DESIGN, STAND, 4.5,
+                       pushes=[Push(0.5, joints=(0.5 * impulse[0], 0.0))])
+    assert recovered(half) and half.p.max() < 0.2

@@ -7,7 +7,7 @@
 control period it reads ``plant.sample()`` (joint state and measured ZMP), steps the law,
 ``plant.command``-s the result and runs the physics steps of one period. Pushes
 (:class:`Push`) happen at given times. The controller's model may differ from the plant's: that
-is the robustness study of docs/mujoco.md (:func:`robustness_table`, :func:`largest_hip_push`).
+is the robustness study of docs/mujoco.md (:func:`robustness_table`, :func:`largest_push`).
 """
 
 from __future__ import annotations
@@ -32,7 +32,7 @@ __all__ = [
     "closed_loop",
     "controller_design",
     "VARIANTS",
-    "largest_hip_push",
+    "largest_push",
     "markdown",
     "mujoco_factory",
     "recovered",
@@ -164,20 +164,25 @@ def mujoco_factory(config: PlantConfig, mass_distribution: str = "spheres"
     return lambda: MujocoPlant(config, mjcf=text)
 
 
-def largest_hip_push(make_plant: Callable[[], PlantEngine], design: LqDesign,
+def largest_push(make_plant: Callable[[], PlantEngine], design: LqDesign,
                      direction: float = 1.0, push_time: float = 0.5, settle: float = 4.0,
                      high: float = 200.0, tolerance: float = 1.0,
                      control_rate_hz: float = 500.0,
-                     limits: tuple[float, float] = (10.0, 30.0)) -> float:
-    """The largest hip impulse [N·s] in ``direction`` (+1 forward, −1 back) from which the
+                     limits: tuple[float, float] = (10.0, 30.0), kind: str = "hip") -> float:
+    """The largest push: hip impulse [N·s] in ``direction`` (+1 forward, −1 back) from which the
     robot standing at p_ref = 0 recovers (:func:`recovered`) within ``settle`` s; bisection
-    to ``tolerance`` N·s between 0 and ``high``. The first push that fails bounds it above
-    (recovery is taken to be monotonic in the impulse)."""
+    to ``tolerance`` between 0 and ``high``. The first push that fails bounds it above
+    (recovery is taken to be monotonic in the impulse). ``kind="ankle"``: the joint velocity
+    impulse [rad/s] on θ̇1 of ``PlantEngine.push`` (the ~/push service's) instead."""
+    if kind not in ("hip", "ankle"):
+        raise ValueError(f"kind = {kind!r}: must be hip or ankle")
     reference = ReferenceProfile("constant", value=0.0)
 
     def ok(impulse: float) -> bool:
+        push = (Push(push_time, hip=direction * impulse) if kind == "hip"
+                else Push(push_time, joints=(direction * impulse, 0.0)))
         run = closed_loop(make_plant(), design, reference, push_time + settle,
-                          control_rate_hz, limits, [Push(push_time, hip=direction * impulse)])
+                          control_rate_hz, limits, [push])
         return recovered(run)
 
     low = 0.0
@@ -204,6 +209,7 @@ class RobustnessRow:
     cop_error: float
     push_forward: float
     push_backward: float
+    ankle_push_forward: float = math.nan
 
 
 def _scaled(config: PlantConfig, masses: float, lengths: float, upper: float = 1.0
@@ -242,17 +248,19 @@ def robustness_table(variants: Sequence[tuple[str, float, float, float, str]] = 
         make = mujoco_factory(_scaled(base, masses, lengths, upper), distribution)
         run = closed_loop(make(), design, DEFAULT_STEP, duration, rate, limits)
         tail = run.t >= run.t[-1] - 0.5
-        forward = backward = math.nan
+        forward = backward = ankle = math.nan
         if pushes:
-            forward = largest_hip_push(make, design, 1.0, tolerance=push_tolerance,
+            ankle = largest_push(make, design, 1.0, high=2.0, tolerance=0.005,
+                                     control_rate_hz=rate, limits=limits, kind="ankle")
+            forward = largest_push(make, design, 1.0, tolerance=push_tolerance,
                                        control_rate_hz=rate, limits=limits)
-            backward = largest_hip_push(make, design, -1.0, tolerance=push_tolerance,
+            backward = largest_push(make, design, -1.0, tolerance=push_tolerance,
                                         control_rate_hz=rate, limits=limits)
         rows.append(RobustnessRow(
             name=name, metrics=run.metrics, fell=run.fell,
             final_tilt=float(np.max(run.tilt[tail])), final_slip=float(np.max(run.slip)),
             cop_error=float(np.max(np.abs(run.p[tail] - run.p_ref[tail]))),
-            push_forward=forward, push_backward=backward))
+            push_forward=forward, push_backward=backward, ankle_push_forward=ankle))
     return rows
 
 
@@ -260,18 +268,18 @@ def markdown(rows: Sequence[RobustnessRow]) -> str:
     """The table of docs/mujoco.md."""
     lines = ["| plant (controller: nominal) | rise [s] | settling 2 % [s] | undershoot [mm] | "
              "CoP error end [mm] | tilt end [deg] | slip max [mm] | hip push fwd [N·s] | "
-             "hip push back [N·s] |",
-             "| --- | --- | --- | --- | --- | --- | --- | --- | --- |"]
+             "hip push back [N·s] | ankle push fwd [rad/s] |",
+             "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |"]
     for r in rows:
         m = r.metrics
         if m is None:
-            lines.append(f"| {r.name} | fell | | | | | | | |")
+            lines.append(f"| {r.name} | fell | | | | | | | | |")
             continue
         lines.append(
             f"| {r.name} | {m.rise_time:.2f} | {m.settling_time:.2f} | "
             f"{1e3 * m.undershoot:.1f} | {1e3 * r.cop_error:.2f} | "
             f"{math.degrees(r.final_tilt):.4f} | {1e3 * r.final_slip:.3f} | "
-            f"{r.push_forward:.2f} | {r.push_backward:.2f} |")
+            f"{r.push_forward:.2f} | {r.push_backward:.2f} | {r.ankle_push_forward:.3f} |")
     return "\n".join(lines)
 
 

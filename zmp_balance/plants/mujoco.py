@@ -359,7 +359,6 @@ class MujocoPlant(PlantEngine):
         self._mq = np.zeros(m.nv)
         self._push = np.zeros(m.nv)
         self._push_force = 0.0
-        self._wrench = np.zeros(6)
         self.tau = (0.0, 0.0)
         """Hinge torques [N·m] applied in the last step."""
         self.fallen = False
@@ -379,7 +378,7 @@ class MujocoPlant(PlantEngine):
         """Hinge accelerations [rad/s²] of the last step (MuJoCo's, not the command)."""
         self.force_state = (theta1, theta2, dtheta1, dtheta2)
         """[θ1, θ2, θ̇1, θ̇2] at which the last contact forces and sensors were computed."""
-        self._cop = float(self._com_x())
+        self._cop = self._com_x() - self._origin_x  # until the sole reports a CoP
         self._normal = 0.0
         self._fresh = False
         self._measure()
