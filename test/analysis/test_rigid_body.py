@@ -125,15 +125,15 @@ def test_the_largest_mujoco_push_is_recovered_and_a_little_more_is_not():
         assert recovered(run) is expected
 
 
-def test_the_default_push_service_impulse_tips_the_free_foot_but_not_the_bolted_one():
-    # push.impulse [0.2, 0] rad/s: the point masses' ZMP swings to ~0.31 m, past the toe
-    # (0.2 m); the bolted-down point-mass foot does not care, the free MuJoCo foot tips.
-    impulse = tuple(PlantConfig.from_parameters({}).push_impulse)
+def test_an_ankle_push_past_the_toe_tips_the_free_foot_but_not_the_bolted_one():
+    # 0.3 rad/s on θ̇1: the point masses' ZMP swings to ~0.47 m, past the toe (0.2 m); the
+    # bolted-down point-mass foot does not care, the free MuJoCo foot tips. (The default
+    # push.impulse, 0.2 rad/s, is right at the free foot's limit: docs/mujoco.md.)
+    impulse = (0.3, 0.0)
     bolted = closed_loop(PlantSimulator(PlantConfig.from_parameters({})), DESIGN, STAND, 4.5,
                          pushes=[Push(0.5, joints=impulse)])
-    assert recovered(bolted) and bolted.p.max() > 0.3
+    assert recovered(bolted) and bolted.p.max() > 0.4
     free = closed_loop(mujoco_plant(), DESIGN, STAND, 4.5, pushes=[Push(0.5, joints=impulse)])
     assert free.fell and free.p.max() == pytest.approx(0.2, abs=2e-3)  # the CoP at the toe
-    half = closed_loop(mujoco_plant(), DESIGN, STAND, 4.5,
-                       pushes=[Push(0.5, joints=(0.5 * impulse[0], 0.0))])
+    half = closed_loop(mujoco_plant(), DESIGN, STAND, 4.5, pushes=[Push(0.5, joints=(0.1, 0.0))])
     assert recovered(half) and half.p.max() < 0.2
