@@ -74,7 +74,8 @@ def test_a_moderate_hip_push_is_recovered_and_a_large_one_falls():
     assert gentle.theta[:, 0].max() > 0.02  # it did lean forward, and came back
     hard = closed_loop(mujoco_plant(), DESIGN, STAND, 4.0, pushes=[Push(0.5, hip=80.0)])
     assert hard.fell and not recovered(hard)
-    assert hard.t[-1] < 4.0  # the run stops at the fall
+    assert hard.fallen.sum() == 1 and hard.fallen[-1]  # the run stops at the fall
+    assert hard.t[-1] < 2.0
 
 
 class _Threshold(PlantEngine):
@@ -98,7 +99,8 @@ class _Threshold(PlantEngine):
             raise PlantDivergedError("fake blow-up")
 
     def sample(self) -> PlantSample:
-        return PlantSample(0.0, 0.0, 0.0, 0.0, 0.0, 0.0, False, True,
+        # The sensor's ZMP (noisy, 0.01) differs from the true one (0.0).
+        return PlantSample(0.0, 0.0, 0.0, 0.0, 0.01, 0.0, False, True,
                            foot=FootState(fallen=self.down))
 
 
@@ -112,6 +114,15 @@ def test_the_bisection_finds_the_largest_recovered_push_to_the_tolerance():
 def test_a_blow_up_ends_the_run_with_its_message():
     run = closed_loop(_Threshold(-1.0), DESIGN, STAND, 1.0)
     assert run.diverged == "fake blow-up" and run.fell and len(run.t) == 1
+
+
+def test_the_run_logs_the_true_zmp_and_the_controller_acts_on_the_measured_one():
+    run = closed_loop(_Threshold(99.0), DESIGN, STAND, 0.1)
+    assert np.all(run.p == 0.0)
+    # z = ∫(p_ref − p_measured) dt = −0.01 t drives u through K's z column.
+    controller_z = -0.01 * run.t
+    k = DESIGN.K
+    assert run.u[:, 0] == pytest.approx(-k[0, 4] * controller_z, rel=1e-9, abs=1e-12)
 
 
 def test_the_largest_mujoco_push_is_recovered_and_a_little_more_is_not():
