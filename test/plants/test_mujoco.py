@@ -470,3 +470,25 @@ def test_without_commands_the_timeout_damping_brings_the_joints_to_rest():
     decay = (1.0 - 4.0 * 1e-3) ** 500
     assert plant.state()[2:] == pytest.approx((0.05 * decay, -0.08 * decay), rel=0.01)
     assert not plant.sample().commanded
+
+
+def test_joint_damping_and_actuators_in_a_file_do_not_change_the_achieved_acceleration(tmp_path):
+    # A file's viscous joint damping is compensated like gravity (mj_inverse subtracts the
+    # passive force); its own position servo is switched off (the engine drives the joints).
+    text = robot_mjcf(config()).replace('armature="0.2"', 'armature="0.2" damping="20"')
+    text = text.replace("<sensor>", '<actuator><position joint="ankle_pitch" kp="5000"/>'
+                                    "</actuator>\n  <sensor>")
+    assert 'damping="20"' in text
+    path = tmp_path / "damped.xml"
+    path.write_text(text)
+    plant = make(**{"mujoco.model_file": str(path)})
+    assert plant.model.dof_damping[plant._ix.ankle_v] == 20.0 and plant.model.nu == 1
+    plant.command(0.3, -0.5, plant.time)
+    for _ in range(100):
+        plant.step()
+    v1, t1 = plant.state()[2:], plant.time
+    for _ in range(300):
+        plant.step()
+    v2, t2 = plant.state()[2:], plant.time
+    achieved = [(b - a) / (t2 - t1) for a, b in zip(v1, v2, strict=True)]
+    assert achieved == pytest.approx([0.3, -0.5], abs=3e-3)
