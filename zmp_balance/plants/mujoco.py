@@ -80,7 +80,8 @@ SPHERE_RADII = (0.1, 0.15)
 body instead of the paper's point masses."""
 ARMATURE = (0.2, 0.1)
 """Rotor inertia [kg·m²] reflected at the ankle and the waist (a harmonic drive with a rotor
-of ~2e-5 kg·m² at 100:1 is 0.2): keeps the light foot from chattering under stiff servos."""
+of ~2e-5 kg·m² at 100:1 is 0.2), as a real drive has; it also steadies the light foot (its
+pitch in the default step is 2.5x larger without)."""
 FALL_TILT = math.radians(20.0)
 """Sole tilt [rad] beyond which the robot counts as fallen."""
 CONTACT_FORCE = 1.0
