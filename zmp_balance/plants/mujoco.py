@@ -364,6 +364,7 @@ class MujocoPlant(PlantEngine):
         self._mq = np.zeros(m.nv)
         self._push = np.zeros(m.nv)
         self._push_force = 0.0
+        self._pushed = False
         self.tau = (0.0, 0.0)
         """Hinge torques [N·m] applied in the last step."""
         self.fallen = False
@@ -440,28 +441,35 @@ class MujocoPlant(PlantEngine):
         m, d, ix = self.model, self.data, self._ix
         mujoco.mj_step1(m, d)
         # τ = [M q̈_des + c − passive]_hinges with the foot's acceleration zero (computed
-        # torque: the hinge rows of mj_inverse).
+        # torque: the hinge rows of mj_inverse). Plain floats from here: numpy's per-element
+        # access costs more than the physics of this small model.
+        av, wv = ix.ankle_v, ix.waist_v
         qacc = self._qacc
-        qacc[ix.ankle_v], qacc[ix.waist_v] = a1, a2
+        qacc[av], qacc[wv] = a1, a2
         mujoco.mj_mulM(m, d, self._mq, qacc)
-        bias, passive = d.qfrc_bias, d.qfrc_passive  # passive: a file's joint damping/springs
+        mq = self._mq.tolist()
+        bias = d.qfrc_bias.tolist()
+        passive = d.qfrc_passive.tolist()  # a file's joint damping or springs
         lim1, lim2 = self._tau_limits
-        t1 = self._mq[ix.ankle_v] + bias[ix.ankle_v] - passive[ix.ankle_v]
-        t2 = self._mq[ix.waist_v] + bias[ix.waist_v] - passive[ix.waist_v]
+        t1 = mq[av] + bias[av] - passive[av]
+        t2 = mq[wv] + bias[wv] - passive[wv]
         t1 = lim1 if t1 > lim1 else (-lim1 if t1 < -lim1 else t1)
         t2 = lim2 if t2 > lim2 else (-lim2 if t2 < -lim2 else t2)
         applied = d.qfrc_applied
-        applied[:] = 0.0
-        applied[ix.ankle_v], applied[ix.waist_v] = t1, t2
+        if self._pushed:  # last step's push force is still in there
+            applied[:] = 0.0
+            self._pushed = False
+        applied[av], applied[wv] = t1, t2
         if self._push_force:
             self._push[:] = 0.0
-            waist_joint = m.dof_jntid[ix.waist_v]
+            waist_joint = m.dof_jntid[wv]
             mujoco.mj_applyFT(m, d, np.array([self._push_force, 0.0, 0.0]), np.zeros(3),
                               np.array(d.xanchor[waist_joint]), int(m.jnt_bodyid[waist_joint]),
                               self._push)
             applied += self._push
             self._push_force = 0.0
-        self.tau = (float(t1), float(t2))
+            self._pushed = True
+        self.tau = (t1, t2)
         mujoco.mj_step2(m, d)
 
     def step(self) -> None:
@@ -472,27 +480,27 @@ class MujocoPlant(PlantEngine):
         if self.fallen:
             return
         d, ix = self.data, self._ix
-        before = (float(d.qpos[ix.ankle_q]), float(d.qpos[ix.waist_q]),
-                  float(d.qvel[ix.ankle_v]), float(d.qvel[ix.waist_v]))
+        qpos, qvel = d.qpos.tolist(), d.qvel.tolist()
+        before = (qpos[ix.ankle_q], qpos[ix.waist_q], qvel[ix.ankle_v], qvel[ix.waist_v])
         a1, a2 = self.acceleration(before[2], before[3])
         self._physics(a1, a2)
         # MuJoCo checks every qpos/qvel/qacc itself: on a NaN or |x| > 1e10 it warns and
         # resets the state silently. A warning here is a blow-up, never a reset to go on from.
-        counts = d.warning.number
+        counts = d.warning.number.tolist()
         if counts[_BADQPOS] or counts[_BADQVEL] or counts[_BADQACC]:
             names = [mujoco.mjtWarning(w).name for w in _DIVERGENCE_WARNINGS if counts[w]]
-            counts[:] = 0
+            d.warning.number[:] = 0
             raise PlantDivergedError(
                 f"mujoco diverged at t = {self.time:.4f} s: {', '.join(names)} (the state went "
                 f"non-finite or huge; try a higher physics_rate_hz or lower torque limits)")
-        q1, q2, v1, v2 = (d.qpos[ix.ankle_q], d.qpos[ix.waist_q], d.qvel[ix.ankle_v],
-                          d.qvel[ix.waist_v])
-        if not (math.isfinite(q1) and math.isfinite(q2) and math.isfinite(v1)
-                and math.isfinite(v2)):
+        qpos, qvel = d.qpos.tolist(), d.qvel.tolist()
+        if not (math.isfinite(qpos[ix.ankle_q]) and math.isfinite(qpos[ix.waist_q])
+                and math.isfinite(qvel[ix.ankle_v]) and math.isfinite(qvel[ix.waist_v])):
             raise PlantDivergedError(f"mujoco diverged at t = {self.time:.4f} s: "
                                      f"non-finite joint state")
         self.force_state = before
-        self.a = (float(d.qacc[ix.ankle_v]), float(d.qacc[ix.waist_v]))
+        qacc = d.qacc.tolist()
+        self.a = (qacc[ix.ankle_v], qacc[ix.waist_v])
         self._fresh = False
         self._check_fall()
 
