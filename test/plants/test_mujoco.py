@@ -492,3 +492,20 @@ def test_joint_damping_and_actuators_in_a_file_do_not_change_the_achieved_accele
     v2, t2 = plant.state()[2:], plant.time
     achieved = [(b - a) / (t2 - t1) for a, b in zip(v1, v2, strict=True)]
     assert achieved == pytest.approx([0.3, -0.5], abs=3e-3)
+
+
+@pytest.mark.parametrize("l2", [0.5, 0.0])
+def test_the_rods_model_spreads_each_mass_along_its_link(l2):
+    cfg = config(**{"robot.l2": l2, "allow_l2_zero": True})
+    plant = MujocoPlant(cfg, mjcf=robot_mjcf(cfg, mass_distribution="rods"))
+    m = plant.model
+    body = {mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_BODY, i): i for i in range(m.nbody)}
+    lower, upper = body["lower_link"], body["upper_link"]
+    assert m.body_ipos[lower] == pytest.approx([0.0, 0.0, L1 / 2])
+    assert m.body_ipos[upper] == pytest.approx([0.0, 0.0, l2 / 2])
+    # Solid cylinders of radius 0.03 m: m (3 r² + l²) / 12 across, m r² / 2 along.
+    assert sorted(m.body_inertia[lower]) == pytest.approx(
+        sorted([M1 * 0.03**2 / 2, *[M1 * (3 * 0.03**2 + L1**2) / 12] * 2]))
+    assert sorted(m.body_inertia[upper]) == pytest.approx(
+        sorted([M2 * 0.03**2 / 2, *[M2 * (3 * 0.03**2 + l2**2) / 12] * 2]))
+    assert plant.sample().force[2] == pytest.approx((M1 + M2) * G, rel=1e-6)
