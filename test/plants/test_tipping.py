@@ -1,0 +1,87 @@
+"""TippingPlant: the foot rotates about its edge when the ZMP reaches it, and the robot falls."""
+
+from __future__ import annotations
+
+import math
+
+import pytest
+
+from zmp_balance.params import PlantConfig
+from zmp_balance.plants.point_mass import PlantSimulator
+from zmp_balance.plants.tipping import TippingPlant
+
+
+def _config(**overrides) -> PlantConfig:
+    return PlantConfig.from_parameters(overrides)
+
+
+def test_tilt_acceleration_is_the_gravity_moment_over_the_inertia_about_the_edge():
+    # At rest, joints held (u = 0), leaning past the toe: the robot is a rigid body pinned at the
+    # toe P, so φ̈ = g Σ m (x − x_P) / Σ m |r − P|² (hand formula, point masses).
+    theta1, theta2 = 0.3, -0.2
+    plant = TippingPlant(_config(initial_state=[theta1, theta2, 0.0, 0.0]))
+    m1, m2, l1, l2, g, xp = 30.0, 40.0, 1.0, 0.5, 9.81, 0.2
+    x1, z1 = l1 * math.sin(theta1), l1 * math.cos(theta1)
+    x2, z2 = x1 + l2 * math.sin(theta1 + theta2), z1 + l2 * math.cos(theta1 + theta2)
+    torque = g * (m1 * (x1 - xp) + m2 * (x2 - xp))
+    inertia = m1 * ((x1 - xp) ** 2 + z1**2) + m2 * ((x2 - xp) ** 2 + z2**2)
+    assert plant.tilt_acceleration(xp, 0.0, 0.0) == pytest.approx(torque / inertia, rel=1e-12)
+    # About the heel, leaning back: negative (the toe lifts).
+    back = TippingPlant(_config(initial_state=[-0.3, 0.0, 0.0, 0.0]))
+    assert back.tilt_acceleration(-0.05, 0.0, 0.0) < 0.0
+
+
+def test_leaning_past_the_toe_without_control_tips_about_it_and_falls():
+    plant = TippingPlant(_config(initial_state=[0.3, 0.0, 0.0, 0.0]))
+    plant.step()
+    assert plant.pivot == 0.2 and plant.phi > 0.0
+    assert plant.zmp() == 0.2  # clamped at the edge while the foot rotates
+    sample = plant.sample()
+    assert sample.at_support_edge and sample.foot.tilt == plant.phi and not sample.foot.fallen
+    for _ in range(1000):  # φ̈ ≈ 1.1 rad/s² and growing: 0.2 rad within about 0.6 s
+        plant.step()
+    assert plant.fallen and plant.max_tilt > plant.fall_tilt
+    sample = plant.sample()
+    assert sample.foot.fallen
+    frozen = (plant.theta1, plant.phi)
+    for _ in range(100):  # the state is frozen once fallen
+        plant.step()
+    assert (plant.theta1, plant.phi) == frozen and not plant.push(1.0, 0.0)
+
+
+def test_inside_the_foot_it_is_the_bolted_engine_step_for_step():
+    config = _config(initial_state=[0.02, -0.01, 0.05, -0.1])
+    tipping, bolted = TippingPlant(config), PlantSimulator(config)
+    for k in range(400):
+        u = (0.2 * math.sin(0.03 * k), -0.5 * math.cos(0.05 * k))
+        for plant in (tipping, bolted):
+            plant.command(*u, plant.time)
+            plant.step()
+        assert -0.05 < bolted.zmp() < 0.2
+        assert (tipping.theta1, tipping.theta2, tipping.dtheta1, tipping.dtheta2) == (
+            bolted.theta1, bolted.theta2, bolted.dtheta1, bolted.dtheta2)
+        assert tipping.zmp() == bolted.zmp()
+    assert tipping.tips == 0 and tipping.phi == 0.0
+
+
+def test_a_brief_tip_lands_flat_and_keeps_the_joint_rates():
+    # Upright at rest, one period of a large forward-leaning acceleration: the flat-foot ZMP
+    # goes behind the heel (−d1 u1 < −0.05), the toe lifts, then the foot falls back flat.
+    plant = TippingPlant(_config())
+    plant.command(-1.0, 0.0, 0.0)  # ZMP = −d1 u1 ... = +0.17 m: inside
+    plant.step()
+    assert plant.pivot is None
+    plant.command(1.0, 0.0, plant.time)  # ZMP = −0.17 m: past the heel
+    plant.step()
+    assert plant.pivot == -0.05 and plant.phi < 0.0 and plant.tips == 1
+    plant.command(0.0, 0.0, plant.time)
+    for _ in range(2000):
+        plant.step()
+        if plant.pivot is None:
+            break
+    assert plant.pivot is None and plant.phi == 0.0 and plant.dphi == 0.0 and not plant.fallen
+
+
+def test_fall_tilt_is_checked():
+    with pytest.raises(ValueError, match="fall_tilt"):
+        TippingPlant(_config(), fall_tilt=0.0)
