@@ -198,19 +198,22 @@ def test_solver_fault_falls_back_to_the_limited_lq_law_and_is_counted(solver, ki
     clock = _Clock()
     if solver == "slow":
         solver = _Slow(clock)
-    mpc = SupportMpc(DESIGN, SUPPORT, LIMITS, solver=solver, time_budget=0.5e-3, clock=clock)
-    servo = ServoController(DESIGN.K, LIMITS)
+    limits = (3.0, 8.0)  # tight, so the LQ law of these periods is clipped
+    mpc = SupportMpc(DESIGN, SUPPORT, limits, solver=solver, time_budget=0.5e-3, clock=clock)
+    servo = ServoController(DESIGN.K, limits)
     x = _pushed_state(30.0)
+    clipped = 0
     for _ in range(20):
         args = (*x[:4], 0.15, 0.0, 1 / RATE)
         out, ref = mpc.step(*args), servo.step(*args)
         assert math.isfinite(out.u1) and math.isfinite(out.u2)
-        assert abs(out.u1) <= LIMITS[0] and abs(out.u2) <= LIMITS[1]
+        assert abs(out.u1) <= limits[0] and abs(out.u2) <= limits[1]
+        clipped += ref.saturated
         if kind != "clipped":
-            assert (out.u1, out.u2) == (ref.u1, ref.u2)  # exactly the LQ law of that period
+            assert out == ref  # exactly the limited LQ law of that period, flags included
         x = x + 0.002 * np.array([x[2], x[3], out.u1, out.u2, 0, 0])
     counters = mpc.counters
-    assert counters.active == 20
+    assert clipped > 0 and counters.active == 20
     if kind == "clipped":
         assert counters.fallbacks == 0 and counters.solved == 20
     else:
@@ -227,3 +230,15 @@ def test_bad_settings_are_rejected_in_one_line():
         SupportMpc(two_mass_servo_design(), SUPPORT, LIMITS)
     with pytest.raises(ValueError, match="time_budget"):
         SupportMpc(DESIGN, SUPPORT, LIMITS, time_budget=0.0)
+
+
+def test_set_limits_changes_the_command_rows_only_and_checks_first():
+    mpc = SupportMpc(DESIGN, SUPPORT, LIMITS)
+    fresh = SupportMpc(DESIGN, SUPPORT, (4.0, 12.0))
+    mpc.set_limits((4.0, 12.0))
+    assert np.array_equal(mpc.prediction.lo, fresh.prediction.lo)
+    assert np.array_equal(mpc.prediction.hi, fresh.prediction.hi)
+    assert mpc.limits == (4.0, 12.0)
+    with pytest.raises(ValueError):
+        mpc.set_limits((math.nan, 1.0))
+    assert mpc.limits == (4.0, 12.0)

@@ -47,7 +47,7 @@ from __future__ import annotations
 import math
 import time
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -361,6 +361,19 @@ class SupportMpc:
 
     def reset(self, z: float = 0.0, v: float = 0.0) -> None:
         self.servo.reset(z, v)
+
+    def set_limits(self, limits: Sequence[float]) -> None:
+        """New acceleration limits (checked first): only the command rows' bounds change."""
+        self.servo.set_limits(limits)  # raises ValueError on bad limits, leaving all in place
+        new = self.servo.limits
+        pred = self.prediction
+        scale = np.ones_like(pred.lo)
+        u_rows = ~(pred.zmp | pred.soft_p)
+        # Command rows alternate u1, u2 at every check point.
+        per_joint = np.tile(np.array(new) / np.array(self._limits), pred.steps.__len__())
+        scale[u_rows] = per_joint
+        self.prediction = replace(pred, lo=pred.lo * scale, hi=pred.hi * scale)
+        self._limits = (float(new[0]), float(new[1]))
 
     def match_command(self, theta1: float, theta2: float, dtheta1: float, dtheta2: float,
                       u1: float, u2: float) -> bool:
