@@ -242,3 +242,20 @@ def test_set_limits_changes_the_command_rows_only_and_checks_first():
     with pytest.raises(ValueError):
         mpc.set_limits((math.nan, 1.0))
     assert mpc.limits == (4.0, 12.0)
+
+
+def test_any_finite_state_gets_a_finite_limited_command():
+    # Seeded sweep from gentle to wild states (beyond any recovery): always finite and within
+    # the limits, and a fault-free solver never falls back.
+    mpc = SupportMpc(DESIGN, SUPPORT, LIMITS, robot=RobotParameters(),
+                     joint_bounds=(-0.3, 0.3, -0.7, 0.7))
+    rng = np.random.default_rng(21)
+    for scale in (0.01, 0.1, 1.0, 10.0):
+        for _ in range(30):
+            theta = rng.normal(0.0, 0.2 * scale, 2)
+            dtheta = rng.normal(0.0, scale, 2)
+            out = mpc.step(*theta, *dtheta, rng.normal(0.05, 0.1 * scale), rng.uniform(-0.3, 0.4),
+                           1 / RATE)
+            assert math.isfinite(out.u1) and math.isfinite(out.u2)
+            assert abs(out.u1) <= LIMITS[0] and abs(out.u2) <= LIMITS[1]
+    assert mpc.counters.active > 0 and mpc.counters.fallbacks == 0
