@@ -9,9 +9,10 @@ period before) and every whole ``step`` (prediction check, QP, command) is timed
 p50 / p99 / max in µs and p99 as a fraction of the period T, both as the thread's CPU time and as
 wall time; the target is p99 of the solve below a quarter of the period at 500 Hz.
 
-Then the QPs recorded at 500 Hz are replayed through OSQP and ProxQP (dense), warm-started the
-same way, for the choice of solver: time per solve, failures, and the largest difference of the
-first correction c_0 from DAQP's.
+Then the first QPs recorded at 500 Hz are replayed through OSQP and ProxQP (dense), warm-started
+the same way, for the choice of solver: CPU time per solve, failures (not solved within 4000
+iterations at eps 1e-6), and the largest difference of the first correction c_0 from DAQP's.
+OSQP and ProxQP are optional (``pip install osqp proxsuite``); only DAQP is a requirement.
 """
 
 from __future__ import annotations
@@ -115,8 +116,8 @@ class _Osqp(QpSolver):
         hi = np.where(bupper >= 1e29, np.inf, bupper)
         if not self._ready:
             p, q, a = self._args
-            self._solver.setup(P=p, q=q, A=a, l=lo, u=hi, verbose=False, eps_abs=1e-7,
-                               eps_rel=1e-7, polishing=True, max_iter=20000)
+            self._solver.setup(P=p, q=q, A=a, l=lo, u=hi, verbose=False, eps_abs=1e-6,
+                               eps_rel=1e-6, polishing=True, max_iter=4000)
             self._ready = True
         else:
             self._solver.update(l=lo, u=hi)
@@ -130,15 +131,16 @@ class _ProxQp(QpSolver):
 
         n, m = h.shape[0], a.shape[0]
         self._qp = proxqp.dense.QP(n, 0, m)
-        self._qp.settings.eps_abs = 1e-8
+        self._qp.settings.eps_abs = 1e-6
+        self._qp.settings.max_iter = 4000
         self._args = (h, f, a)
         self._ready = False
 
     def solve(self, blower, bupper):
         from proxsuite import proxqp
 
-        lo = np.maximum(blower, -1e20)
-        hi = np.minimum(bupper, 1e20)
+        lo = np.where(blower <= -1e29, -np.inf, blower)
+        hi = np.where(bupper >= 1e29, np.inf, bupper)
         if not self._ready:
             h, f, a = self._args
             self._qp.settings.initial_guess = proxqp.InitialGuess.WARM_START_WITH_PREVIOUS_RESULT
@@ -151,11 +153,12 @@ class _ProxQp(QpSolver):
         return np.asarray(self._qp.results.x), ok
 
 
-def replay(recording: Recording, make: type[QpSolver]) -> dict[str, float]:
+def replay(recording: Recording, make: type[QpSolver], count: int) -> dict[str, float]:
     solver = make()
     solver.setup(*recording.problem)
     times, failures, worst = [], 0, 0.0
-    for (blower, bupper), reference in zip(recording.bounds, recording.solutions, strict=True):
+    pairs = list(zip(recording.bounds, recording.solutions, strict=True))[:count]
+    for (blower, bupper), reference in pairs:
         start = time.thread_time()
         w, ok = solver.solve(blower, bupper)
         times.append(time.thread_time() - start)
@@ -171,6 +174,8 @@ def replay(recording: Recording, make: type[QpSolver]) -> dict[str, float]:
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="python -m benchmarks.mpc", description=__doc__)
     parser.add_argument("--json", type=Path, help="also write the figures to this file")
+    parser.add_argument("--replay", type=int, default=200,
+                        help="how many of the recorded QPs to replay through each solver")
     parser.add_argument("--duration", type=float, default=3.0,
                         help="simulated seconds per case (push at 0.5 s)")
     args = parser.parse_args(argv)
@@ -194,11 +199,12 @@ def main(argv: list[str] | None = None) -> int:
             print(f"{rate:6.0f} {what:>11} | {s['p50_us']:9.1f} {s['p99_us']:9.1f} "
                   f"{s['max_us']:9.1f} {s['p99_over_period']:6.3f} | {s['n']:5d} "
                   f"{row['fallbacks']:3d}")
-    print("\nReplay of the 500 Hz push +30 N*s QPs (same bounds, warm-started):")
-    results["replay_500hz"]["daqp"] = replay(recording_500, lambda: daqp_solver())
+    print(f"\nReplay of the first {args.replay} QPs of the 500 Hz push +30 N*s (same bounds, "
+          f"warm-started; OSQP and ProxQP at eps 1e-6, 4000 iterations):")
+    results["replay_500hz"]["daqp"] = replay(recording_500, daqp_solver, args.replay)
     for name, make in (("osqp", _Osqp), ("proxqp", _ProxQp)):
         try:
-            results["replay_500hz"][name] = replay(recording_500, make)
+            results["replay_500hz"][name] = replay(recording_500, make, args.replay)
         except ImportError:  # only DAQP is a requirement; the others are for the comparison
             print(f"{name:>7}: not installed (pip install {name.replace('proxqp', 'proxsuite')})")
     for name, s in results["replay_500hz"].items():
