@@ -184,15 +184,20 @@ def push_run(mode: str, impulse: float, rate_hz: float = 500.0, tipping: bool = 
 
 
 def largest_recovered_push(mode: str, direction: float, upper: float, rate_hz: float = 500.0,
-                           resolution: float = 0.5, **options) -> float:
+                           resolution: float = 0.5, log: list | None = None,
+                           **options) -> float:
     """Largest hip impulse [N·s] in ``direction`` (+1 forward, −1 backward) such that every push
     on the grid resolution, 2 resolution, ... up to it is recovered on the tipping plant (a
-    scan, not a bisection: recovery need not be monotonic in the impulse); at most ``upper``."""
+    scan, not a bisection: recovery need not be monotonic in the impulse); at most ``upper``.
+    ``log`` gets (impulse, recovered, fallbacks) of every run."""
     design = two_mass_servo_design(plant_config().robot, rate_hz=rate_hz)
     recovered = 0.0
     impulse = resolution
     while impulse <= upper + 1e-9:
-        if not push_run(mode, direction * impulse, rate_hz, design=design, **options).recovered:
+        run = push_run(mode, direction * impulse, rate_hz, design=design, **options)
+        if log is not None:
+            log.append((direction * impulse, run.recovered, run.fallbacks))
+        if not run.recovered:
             break
         recovered = impulse
         impulse += resolution
@@ -216,13 +221,16 @@ def evaluate(rate_hz: float = 500.0, resolution: float = 0.5) -> list[dict[str, 
     rows: list[dict[str, object]] = []
     for mode in MODES:
         row: dict[str, object] = {"mode": mode}
-        fwd = largest_recovered_push(mode, 1.0, 1.5 * forward, rate_hz, resolution)
-        bwd = largest_recovered_push(mode, -1.0, 2.5 * backward, rate_hz, resolution)
+        log: list = []
+        fwd = largest_recovered_push(mode, 1.0, 1.5 * forward, rate_hz, resolution, log)
+        bwd = largest_recovered_push(mode, -1.0, 2.5 * backward, rate_hz, resolution, log)
+        fallbacks = sum(entry[2] for entry in log)
         row["push_fwd"], row["push_bwd"] = fwd, bwd
         row["frac_fwd"], row["frac_bwd"] = fwd / forward, bwd / backward
         for name, value in (("step", 0.1), ("beyond", 0.3)):
             bolted = reference_run(mode, value, tipping=False, rate_hz=rate_hz)
             tipped = reference_run(mode, value, tipping=True, rate_hz=rate_hz)
+            fallbacks += bolted.fallbacks + tipped.fallbacks
             row[f"{name}_excursion"] = bolted.excursion
             row[f"{name}_tilt"] = tipped.max_tilt
             row[f"{name}_final"] = tipped.p_final
@@ -232,6 +240,8 @@ def evaluate(rate_hz: float = 500.0, resolution: float = 0.5) -> list[dict[str, 
             row[f"{name}_excursion"] = bolted.excursion
             row[f"{name}_tilt"] = tipped.max_tilt
             row[f"{name}_fallen"] = tipped.fallen
+            fallbacks += bolted.fallbacks + tipped.fallbacks
+        row["fallbacks"], row["runs"] = fallbacks, len(log) + 8
         rows.append(row)
     return rows
 
@@ -266,6 +276,8 @@ def main(argv: list[str] | None = None) -> int:
                          f"{1e3 * row[f'{name}_tilt']:.1f} / "
                          f"{'yes' if row[f'{name}_fallen'] else 'no'}")
         print("| " + " | ".join(cells) + " |")
+    for row in rows:
+        print(f"{row['mode']}: {row['fallbacks']} LQ fallbacks in {row['runs']} runs")
     return 0
 
 
