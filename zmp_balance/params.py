@@ -341,6 +341,10 @@ SCHEMA: tuple[ParamSpec, ...] = (
           min_value=0.0),
     _spec("mujoco.friction", 1.0, "Sole-floor friction coefficient for engine 'mujoco'",
           (PLANT,), min_value=0.0),
+    # Plant simulator outputs of both engines (docs/plant_simulator.md).
+    _spec("wrench_frame_id", "foot_ft",
+          "Frame of foot/wrench: the foot F/T sensor at the ankle on the sole plane (x forward "
+          "along the sole, z normal to it, up)", (PLANT,)),
     # Setpoint publisher.
     _spec("profile", "constant", "'constant' (value), 'step', 'square' or 'sine'", (SETPOINT,),
           choices=("constant", "step", "square", "sine")),
@@ -532,6 +536,7 @@ class PlantConfig:
     push_impulse: tuple[float, float] = (0.2, 0.0)
     engine: str = "point_mass"
     mujoco: MujocoOptions = field(default_factory=MujocoOptions)
+    wrench_frame_id: str = "foot_ft"
 
     @classmethod
     def from_parameters(cls, values: Mapping[str, Any]) -> PlantConfig:
@@ -551,6 +556,9 @@ class PlantConfig:
         frame = v["frame_id"]
         if not isinstance(frame, str) or not frame:
             raise ParameterError("frame_id", frame, "must be a non-empty string")
+        wrench_frame = v["wrench_frame_id"]
+        if not isinstance(wrench_frame, str) or not wrench_frame:
+            raise ParameterError("wrench_frame_id", wrench_frame, "must be a non-empty string")
         return cls(
             robot=robot_from(v),
             joint_names=_joint_names(v),
@@ -574,6 +582,7 @@ class PlantConfig:
                 "push.impulse", v["push.impulse"], 2)),
             engine=_choice(v, "engine"),
             mujoco=MujocoOptions.from_parameters(v),
+            wrench_frame_id=wrench_frame,
         )
 
 

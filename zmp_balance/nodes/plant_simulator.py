@@ -1,4 +1,10 @@
-"""The plant simulator node: the two-mass robot of eq. (7) in real time over ROS 2 topics.
+"""The plant simulator node: the robot in real time over ROS 2 topics, on one of two engines.
+
+``engine: point_mass`` (the default) is :class:`zmp_balance.plants.point_mass.PlantSimulator`,
+the two point masses of eq. (7) with the foot bolted down; ``engine: mujoco`` is
+:class:`zmp_balance.plants.mujoco.MujocoPlant`, rigid bodies with the foot free on the floor
+(imported only when chosen, so the point-mass engine needs no MuJoCo). Topics, services and
+the parameter file are the same for both (docs/plant_simulator.md).
 
 Subscribes:
   ``joint_acceleration_command`` (std_msgs/Float64MultiArray, data = [θ̈1, θ̈2] in
@@ -8,24 +14,46 @@ Subscribes:
 Publishes at ``publish_rate_hz`` (reliable depth 1):
   ``joint_states`` (sensor_msgs/JointState: name = joint_names, position, velocity; stamp now),
   ``zmp/measured`` (geometry_msgs/PointStamped: x = sagittal ZMP in m, frame ``frame_id``),
-  and on change ``zmp/at_support_edge`` (std_msgs/Bool, reliable transient-local: true while
-  the true ZMP is on or past an end of ``support_interval``; logged as a warning too).
+  ``foot/wrench`` (geometry_msgs/WrenchStamped: the foot force/torque sensor, frame
+  ``wrench_frame_id`` at the ankle on the sole plane, x forward along the sole, z up: the
+  wrench the foot passes to the robot; ``zmp_from_wrench(force, torque, height=0)`` is the
+  ZMP relative to the ankle);
+  on change (reliable transient-local, each also logged): ``zmp/at_support_edge``
+  (std_msgs/Bool: true while the true ZMP is on or past an end of ``support_interval``) and
+  ``foot/fallen`` (std_msgs/Bool: true once the robot has fallen);
+  ``~/diagnostics`` (diagnostic_msgs/DiagnosticArray at :data:`FOOT_DIAGNOSTICS_RATE_HZ`,
+  status "plant_simulator: foot": tilt, slip, contact, fallen, their worst values since the
+  start and counters; reliable depth 10).
 Service:
   ``~/push`` (std_srvs/Trigger) applies ``push.impulse``.
 
-Each timer callback advances the physics (``zmp_balance.plants.point_mass``) by the elapsed
-wall time in fixed steps of 1/physics_rate_hz, catching up at most 0.1 s when it was late.
+Each timer callback advances the physics by the elapsed wall time in fixed steps of
+1/physics_rate_hz, catching up at most 0.1 s when it was late. A fallen robot is no longer
+simulated: ``joint_states``, ``zmp/measured`` and ``foot/wrench`` stop (the controller's
+``state_timeout`` puts it in safe mode), ``foot/fallen`` turns true and the diagnostics say
+why, until the node is restarted. A numerical blow-up of the engine
+(:class:`~zmp_balance.plants.base.PlantDivergedError`, or any non-finite value in a sample)
+ends the node with one ``[FATAL]`` line and exit status 1; nothing non-finite is published.
+
+The three high-rate messages are serialized once by rclpy at start and then published as CDR
+bytes with only the stamp and the numbers rewritten in place (:class:`CdrTemplate`), and
+stamped from ``time.time_ns()`` (ROS time is the system clock unless ``use_sim_time``):
+together a third of the callback's cost (docs/plant_simulator.md, benchmarks/plant_cpu.py).
 """
 
 from __future__ import annotations
 
 import math
+import struct
 import time
+from collections.abc import Sequence
 from typing import Any
 
-from geometry_msgs.msg import PointStamped
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from geometry_msgs.msg import PointStamped, WrenchStamped
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.node import Node
+from rclpy.serialization import serialize_message
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Bool, Float64MultiArray
 from std_srvs.srv import Trigger
@@ -34,6 +62,7 @@ from zmp_balance.control.supervisor import Throttle
 from zmp_balance.nodes.common import (
     EVENT_QOS,
     LATCHED_QOS,
+    RELIABLE_QOS,
     SENSOR_PUBLISH_QOS,
     SENSOR_SUBSCRIBE_QOS,
     declare_parameters,
@@ -42,16 +71,102 @@ from zmp_balance.nodes.common import (
     run,
 )
 from zmp_balance.params import PLANT, ParameterError, PlantConfig
+from zmp_balance.plants.base import PlantDivergedError, PlantEngine, PlantSample
 from zmp_balance.plants.point_mass import PlantSimulator
 
-__all__ = ["PlantSimulatorNode", "main"]
+__all__ = ["FOOT_DIAGNOSTICS_RATE_HZ", "CdrTemplate", "PlantSimulatorNode", "make_engine",
+           "main"]
+
+FOOT_DIAGNOSTICS_RATE_HZ = 5.0
+"""Rate of the foot diagnostics [Hz]."""
+TILT_WARN = math.radians(1.0)
+SLIP_WARN = 0.005
+"""Foot diagnostics turn WARN above this tilt [rad] or slip [m], or out of contact; ERROR once
+fallen."""
+
+
+class CdrTemplate:
+    """A message serialized once by rclpy, then re-stamped and re-filled in place.
+
+    ``slots`` are setters: each one stores a sentinel double into the message; the offsets of
+    the sentinels in rclpy's serialization are where :meth:`pack` writes the values (in the
+    buffer's own byte order). The stamp is the first field of a stamped message: int32 sec,
+    uint32 nanosec right after the 4-byte encapsulation header. Publishing these bytes costs
+    a third of publishing the message (no Python-to-C conversion of every field).
+    """
+
+    def __init__(self, msg: Any, slots: Sequence[Any]) -> None:
+        sentinels = [float.fromhex(f"0x1.5a5a5a5a5a5a{i:x}p-1000") for i in range(len(slots))]
+        for slot, value in zip(slots, sentinels, strict=True):
+            slot(msg, value)
+        raw = serialize_message(msg)
+        if raw[0] != 0 or raw[1] > 1:
+            raise ValueError("not a plain CDR buffer")
+        order = "<" if raw[1] else ">"
+        self._stamp = struct.Struct(order + "iI")
+        self._double = struct.Struct(order + "d")
+        self.offsets = []
+        for value in sentinels:
+            pattern = self._double.pack(value)
+            offset = raw.find(pattern)
+            if offset < 0 or raw.find(pattern, offset + 1) >= 0:
+                raise ValueError("sentinel not found exactly once")
+            self.offsets.append(offset)
+        self.buffer = bytearray(raw)
+
+    def pack(self, sec: int, nanosec: int, values: Sequence[float]) -> bytes:
+        buffer, pack = self.buffer, self._double.pack_into
+        self._stamp.pack_into(buffer, 4, sec, nanosec)
+        for offset, value in zip(self.offsets, values, strict=True):
+            pack(buffer, offset, value)
+        return bytes(buffer)
+
+
+def make_engine(config: PlantConfig, start_time: float) -> PlantEngine:
+    """The engine of ``config.engine``; MuJoCo is imported only here, when it is chosen.
+
+    ParameterError (one line, exit status 2) when MuJoCo is missing or its model is invalid.
+    """
+    if config.engine == "point_mass":
+        return PlantSimulator(config, start_time)
+    try:
+        from zmp_balance.plants.mujoco import MujocoPlant
+    except ImportError as error:
+        raise ParameterError("engine", config.engine,
+                             f"needs the mujoco Python package ({error}); pip install mujoco"
+                             ) from None
+    try:
+        return MujocoPlant(config, start_time)
+    except (ParameterError, PlantDivergedError):
+        raise
+    except (ValueError, OSError) as error:  # MuJoCo's own model errors
+        first = str(error).strip().splitlines()[0] if str(error).strip() else repr(error)
+        raise ParameterError("mujoco.model_file", config.mujoco.model_file or "(generated)",
+                             f"MuJoCo cannot load it: {first}") from None
+
+
+def _js_slot(field: str, index: int):
+    def set_slot(msg: JointState, value: float) -> None:
+        getattr(msg, field)[index] = value
+    return set_slot
+
+
+def _wrench_slot(part: str, axis: str):
+    def set_slot(msg: WrenchStamped, value: float) -> None:
+        setattr(getattr(msg.wrench, part), axis, value)
+    return set_slot
+
+
+def _set_zmp(msg: PointStamped, value: float) -> None:
+    msg.point.x = value
 
 READ_ONLY = (
     "robot.m1", "robot.m2", "robot.l1", "robot.l2", "robot.g", "allow_l2_zero", "joint_names",
     "support_interval", "frame_id", "physics_rate_hz", "publish_rate_hz", "zmp_model",
     "initial_state", "acceleration_limits", "joint_position_limits", "command_timeout",
     "timeout_damping", "noise.seed", "noise.joint_position_std", "noise.joint_velocity_std",
-    "noise.zmp_std")
+    "noise.zmp_std", "engine", "mujoco.model_file", "mujoco.sole", "mujoco.torque_limits",
+    "mujoco.friction", "wrench_frame_id")
 """Everything but ``push.impulse`` is fixed after start (restart the simulator to change it)."""
 
 
@@ -66,33 +181,65 @@ class PlantSimulatorNode(Node):
         self._values = values
         self._config = config
         self._now = time.perf_counter
-        self._plant = PlantSimulator(config, self._now())
+        self._plant = make_engine(config, self._now())
         self._throttle = Throttle(2.0)
+        if self.get_parameter("use_sim_time").value:
+            def stamp() -> tuple[int, int]:
+                t = self.get_clock().now().seconds_nanoseconds()
+                return t[0], t[1]
+        else:  # ROS time is the system clock: read it without building rclpy Time objects
+            def stamp() -> tuple[int, int]:
+                return divmod(time.time_ns(), 1_000_000_000)
+        self._stamp = stamp
 
-        self._js = JointState()
-        self._js.name = list(config.joint_names)
-        self._js.position = [0.0, 0.0]
-        self._js.velocity = [0.0, 0.0]
-        self._position, self._velocity = self._js.position, self._js.velocity
-        self._zmp = PointStamped()
-        self._zmp.header.frame_id = config.frame_id
+        js = JointState()
+        js.name = list(config.joint_names)
+        js.position = [0.0, 0.0]
+        js.velocity = [0.0, 0.0]
+        self._js = CdrTemplate(js, [_js_slot("position", 0), _js_slot("position", 1),
+                                    _js_slot("velocity", 0), _js_slot("velocity", 1)])
+        zmp = PointStamped()
+        zmp.header.frame_id = config.frame_id
+        self._zmp = CdrTemplate(zmp, [_set_zmp])
+        wrench = WrenchStamped()
+        wrench.header.frame_id = config.wrench_frame_id
+        self._wrench = CdrTemplate(wrench, [_wrench_slot(part, axis) for part in
+                                            ("force", "torque") for axis in "xyz"])
         self._edge = Bool()
         self._edge_state: bool | None = None
         self._commanded: bool | None = None
+        self._fallen = False
+        self._in_contact: bool | None = None
+        self._foot = None
+        self._max_tilt = self._max_slip = 0.0
+        self._contact_losses = 0
+        self._fell_at: float | None = None
 
         self._js_pub = self.create_publisher(JointState, "joint_states", SENSOR_PUBLISH_QOS)
         self._zmp_pub = self.create_publisher(PointStamped, "zmp/measured", SENSOR_PUBLISH_QOS)
+        self._wrench_pub = self.create_publisher(WrenchStamped, "foot/wrench",
+                                                 SENSOR_PUBLISH_QOS)
         self._edge_pub = self.create_publisher(Bool, "zmp/at_support_edge", LATCHED_QOS)
+        self._fallen_pub = self.create_publisher(Bool, "foot/fallen", LATCHED_QOS)
+        self._fallen_pub.publish(Bool(data=False))
+        self._diag_pub = self.create_publisher(DiagnosticArray, "~/diagnostics", RELIABLE_QOS)
         self.create_subscription(Float64MultiArray, "joint_acceleration_command", self._on_command,
                                  SENSOR_SUBSCRIBE_QOS)
         self.create_subscription(Float64MultiArray, "push", self._on_push, EVENT_QOS)
         self.create_service(Trigger, "~/push", self._on_push_service)
         self.create_timer(1.0 / config.publish_rate_hz, self._tick)
+        self.create_timer(1.0 / FOOT_DIAGNOSTICS_RATE_HZ, self._publish_diagnostics)
         self.add_on_set_parameters_callback(self._validate_parameters)
         self.get_logger().info(
-            f"simulating {list(config.joint_names)} at {config.physics_rate_hz:g} Hz "
-            f"({config.zmp_model} ZMP), publishing at {config.publish_rate_hz:g} Hz; joints "
-            f"held at rest until joint_acceleration_command arrives")
+            f"simulating {list(config.joint_names)} on engine '{config.engine}' at "
+            f"{config.physics_rate_hz:g} Hz ({self._zmp_source()}), publishing at "
+            f"{config.publish_rate_hz:g} Hz; joints held at rest until "
+            f"joint_acceleration_command arrives")
+
+    def _zmp_source(self) -> str:
+        if self._config.engine == "mujoco":
+            return "ZMP = centre of pressure of the sole's contact forces"
+        return f"{self._config.zmp_model} ZMP"
 
     def _on_command(self, msg: Float64MultiArray) -> None:
         data = msg.data
@@ -107,6 +254,9 @@ class PlantSimulatorNode(Node):
 
     def _on_push(self, msg: Float64MultiArray) -> None:
         data = msg.data
+        if self._fallen:
+            self._warn("push_fallen", f"ignored push {list(data)}: the robot has fallen")
+            return
         if len(data) != 2 or not self._plant.push(data[0], data[1]):
             self._warn("push", f"ignored push {list(data)}: expected 2 finite velocity "
                                f"impulses [rad/s]")
@@ -117,10 +267,11 @@ class PlantSimulatorNode(Node):
                          ) -> Trigger.Response:
         impulse = self.get_parameter("push.impulse").value
         values = [float(x) for x in impulse]
-        ok = len(values) == 2 and all(math.isfinite(x) for x in values) \
+        ok = not self._fallen and len(values) == 2 and all(math.isfinite(x) for x in values) \
             and self._plant.push(values[0], values[1])
         response.success = bool(ok)
         response.message = (f"applied velocity impulse {values} rad/s" if ok
+                            else "the robot has fallen: restart the simulator" if self._fallen
                             else f"push.impulse {values} is not 2 finite numbers")
         self.get_logger().info(f"~/push: {response.message}")
         return response
@@ -140,32 +291,38 @@ class PlantSimulatorNode(Node):
             self.get_logger().warning(message)
 
     def _tick(self) -> None:
+        if self._fallen:
+            return
         plant = self._plant
-        plant.advance_to(self._now())
-        sample = plant.sample()
-        stamp = self.get_clock().now().to_msg()
-        pos, vel = self._position, self._velocity
-        pos[0], pos[1] = sample.theta1, sample.theta2
-        vel[0], vel[1] = sample.dtheta1, sample.dtheta2
+        try:
+            plant.advance_to(self._now())
+            sample = plant.sample()
+        except PlantDivergedError as error:
+            self._diverged(str(error))
+        force, torque = sample.force, sample.torque
+        values = (sample.theta1, sample.theta2, sample.dtheta1, sample.dtheta2)
+        # One sum is finite only if every term is: the cheap check before anything goes out.
+        if not math.isfinite(sum(values) + sample.zmp + sum(force) + sum(torque)):
+            self._diverged(f"non-finite sample {sample}")
+        foot = sample.foot
+        if foot.fallen:
+            self._fall(sample)
+            return
+        sec, nanosec = self._stamp()
         # ZMP first: a controller driven by joint_states (loop_mode on_state) then computes
         # with the ZMP of the same instant, not the previous sample's.
-        self._zmp.header.stamp = stamp
-        self._zmp.point.x = sample.zmp
-        self._zmp_pub.publish(self._zmp)
-        self._js.header.stamp = stamp
-        self._js_pub.publish(self._js)
+        self._zmp_pub.publish(self._zmp.pack(sec, nanosec, (sample.zmp,)))
+        self._js_pub.publish(self._js.pack(sec, nanosec, values))
+        self._wrench_pub.publish(self._wrench.pack(sec, nanosec, force + torque))
+        self._foot = foot
+        if foot.tilt > self._max_tilt:
+            self._max_tilt = foot.tilt
+        if foot.slip > self._max_slip:
+            self._max_slip = foot.slip
+        if foot.in_contact != self._in_contact:
+            self._contact_changed(foot.in_contact)
         if sample.at_support_edge != self._edge_state:
-            previous, self._edge_state = self._edge_state, sample.at_support_edge
-            if sample.at_support_edge:
-                low, high = self._config.support_interval
-                side = "toe" if sample.zmp_true >= high else "heel"
-                self.get_logger().warning(
-                    f"ZMP at the {side} edge of the support interval [{low:g}, {high:g}] m: "
-                    f"x = {sample.zmp_true:.4f} m (a real foot would tip)")
-            elif previous is not None:
-                self.get_logger().info("ZMP back inside the support interval")
-            self._edge.data = sample.at_support_edge  # after the log: the log is never late
-            self._edge_pub.publish(self._edge)
+            self._edge_changed(sample)
         if sample.commanded != self._commanded:
             previous, self._commanded = self._commanded, sample.commanded
             if sample.commanded:
@@ -175,10 +332,109 @@ class PlantSimulatorNode(Node):
                     f"no joint_acceleration_command for {self._config.command_timeout:g} s: "
                     f"bringing the joints to rest")
 
+    def _edge_changed(self, sample: PlantSample) -> None:
+        previous, self._edge_state = self._edge_state, sample.at_support_edge
+        if sample.at_support_edge:
+            low, high = self._config.support_interval
+            side = "toe" if sample.zmp_true >= high else "heel"
+            tips = ("the foot may tip" if self._config.engine == "mujoco"
+                    else "a real foot would tip")
+            self.get_logger().warning(
+                f"ZMP at the {side} edge of the support interval [{low:g}, {high:g}] m: "
+                f"x = {sample.zmp_true:.4f} m ({tips})")
+        elif previous is not None:
+            self.get_logger().info("ZMP back inside the support interval")
+        self._edge.data = sample.at_support_edge  # after the log: the log is never late
+        self._edge_pub.publish(self._edge)
+
+    def _contact_changed(self, in_contact: bool) -> None:
+        previous, self._in_contact = self._in_contact, in_contact
+        if not in_contact:
+            self._contact_losses += 1
+            self.get_logger().warning("the foot lost contact with the floor")
+        elif previous is not None:
+            self.get_logger().info("the foot is back on the floor")
+
+    def _fall(self, sample: PlantSample) -> None:
+        self._fallen = True
+        self._foot = sample.foot
+        self._max_tilt = max(self._max_tilt, sample.foot.tilt)
+        self._max_slip = max(self._max_slip, sample.foot.slip)
+        self._fell_at = self._plant.time
+        reason = getattr(self._plant, "fall_reason", "") or "the foot state says fallen"
+        self.get_logger().warning(
+            f"the robot has fallen ({reason}; tilt {math.degrees(sample.foot.tilt):.1f} deg, "
+            f"slip {1000 * sample.foot.slip:.1f} mm): no longer simulated, joint_states, "
+            f"zmp/measured and foot/wrench stopped; restart plant_simulator to stand it up")
+        self._fallen_pub.publish(Bool(data=True))  # after the log: the log is never late
+        self._publish_diagnostics()
+
+    def _diverged(self, reason: str) -> None:
+        self._fallen = True  # nothing more is published, whatever the executor does next
+        self.get_logger().fatal(
+            f"the {self._config.engine} physics diverged at t = "
+            f"{self._plant.time:.3f} s ({reason.splitlines()[0] if reason else 'no detail'}): "
+            f"stopping (try a higher physics_rate_hz or lower mujoco.torque_limits)")
+        raise _DivergedError(reason)
+
+    def _publish_diagnostics(self) -> None:
+        foot = self._foot
+        plant = self._plant
+        if self._fallen:
+            level, message = DiagnosticStatus.ERROR, "fallen: no longer simulated"
+        elif foot is None:
+            level, message = DiagnosticStatus.OK, "starting"
+        elif not foot.in_contact:
+            level, message = DiagnosticStatus.WARN, "foot off the floor"
+        elif foot.tilt > TILT_WARN or foot.slip > SLIP_WARN:
+            level, message = DiagnosticStatus.WARN, "foot tilting or slipping"
+        else:
+            level, message = DiagnosticStatus.OK, "foot flat on the floor"
+        values = {
+            "engine": self._config.engine,
+            "tilt_deg": math.degrees(foot.tilt) if foot else 0.0,
+            "slip_m": foot.slip if foot else 0.0,
+            "in_contact": bool(foot.in_contact) if foot else True,
+            "fallen": self._fallen,
+            "max_tilt_deg": math.degrees(self._max_tilt),
+            "max_slip_m": self._max_slip,
+            "contact_losses": self._contact_losses,
+            "fell_at_s": "" if self._fell_at is None else f"{self._fell_at:.3f}",
+            "physics_steps": plant.steps,
+            "dropped_steps": plant.dropped_steps,
+            "commands": plant.commands,
+            "commands_clipped": plant.commands_clipped,
+            "commands_rejected": plant.commands_rejected,
+            "pushes": plant.pushes,
+        }
+        status = DiagnosticStatus(
+            level=level, name=f"{self.get_name()}: foot", message=message,
+            hardware_id=self._config.engine,
+            values=[KeyValue(key=k, value=_text(v)) for k, v in values.items()])
+        array = DiagnosticArray(status=[status])
+        array.header.stamp = self.get_clock().now().to_msg()
+        self._diag_pub.publish(array)
+
+
+class _DivergedError(PlantDivergedError):
+    """Raised out of the timer callback after the one [FATAL] line: ends :func:`main`."""
+
+
+def _text(value: Any) -> str:
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, float):
+        return f"{value:.6g}"
+    return str(value)
+
 
 def main(args: list[str] | None = None) -> int:
-    """Console script ``plant_simulator``."""
-    return run(PlantSimulatorNode, PLANT, args)
+    """Console script ``plant_simulator``: exit status 0 on SIGINT, 2 for bad parameters, 1
+    when the physics diverged (after its one [FATAL] line; :func:`run` has cleaned up)."""
+    try:
+        return run(PlantSimulatorNode, PLANT, args)
+    except _DivergedError:
+        return 1
 
 
 if __name__ == "__main__":
