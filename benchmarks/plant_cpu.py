@@ -1,0 +1,276 @@
+"""The plant simulator's CPU: each engine in closed loop with the controller, one run.
+
+Run: ``python -m benchmarks.plant_cpu [--engines point_mass mujoco] [--rate 1000]
+[--duration 10] [--repeats 3] [--tree NAME=DIR ...] [--tick] [--json FILE]`` from the
+repository root.
+
+Two measurements:
+
+* **Process CPU** (the figure that counts): ``plant_simulator`` (``engine`` = each of
+  ``--engines``, physics and publishing at ``--rate``) and ``controller`` (the package's
+  config) as separate processes over DDS (``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST``, a
+  ``ROS_DOMAIN_ID`` of 80..89). Once the plant logs that commands arrive, after a warm-up,
+  utime+stime of the plant process (/proc/<pid>/stat, every thread: executor, DDS, physics)
+  over ``--duration`` s, in % of one core, and per published sample (CPU µs per
+  ``joint_states`` message, counted by a subscriber in this process: a plant starved of CPU
+  publishes fewer samples and so takes less CPU, which the per-sample figure corrects). The
+  configurations run interleaved ``--repeats`` times (point_mass, mujoco, point_mass, ...)
+  so drifting load from other work hits all alike; the ratio to the first configuration is
+  taken per repeat, and its median is reported.
+* **Tick time** (``--tick``): the node's timer callback in-process (no executor, no DDS
+  peer), ``time.perf_counter`` around 20 000 calls, per engine: what the callback itself
+  costs, apart from the executor and the middleware.
+
+``--tree NAME=DIR`` (repeatable) runs the nodes of other source trees (e.g. ``git archive
+<commit> | tar -x -C DIR``) interleaved with each other, for before/after figures in one run;
+the default is this checkout alone.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import statistics
+import sys
+import threading
+import time
+from pathlib import Path
+
+from benchmarks import loop
+from zmp_balance.tooling.processes import NodeProcess
+
+DOMAIN_IDS = tuple(range(80, 90))
+READY = "joint_acceleration_command arriving"
+"""The plant's log line once commands arrive (the loop is closed)."""
+
+
+def _wait_ready(plant: NodeProcess, others: list[NodeProcess], timeout: float = 60.0) -> None:
+    deadline = time.monotonic() + timeout
+    while READY not in plant.stderr + plant.stdout:
+        for p in (plant, *others):
+            if not p.running:
+                raise RuntimeError(f"{p.node} exited ({p.process.returncode}): "
+                                   f"{p.stderr.strip()[-600:]}")
+        if time.monotonic() > deadline:
+            raise RuntimeError(f"no command reached the plant within {timeout:g} s")
+        time.sleep(0.05)
+
+
+class SampleCounter:
+    """Counts ``joint_states`` messages (raw, best effort) on ``domain_id``, in a thread."""
+
+    def __init__(self, domain_id: int) -> None:
+        import os
+
+        import rclpy
+        from rclpy.executors import SingleThreadedExecutor
+        from rclpy.qos import QoSProfile, ReliabilityPolicy
+        from sensor_msgs.msg import JointState
+
+        os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+        self._rclpy = rclpy
+        self.context = rclpy.Context()
+        rclpy.init(context=self.context, domain_id=domain_id)
+        self.node = rclpy.create_node("plant_cpu_counter", context=self.context)
+        self.count = 0
+        self.node.create_subscription(
+            JointState, "joint_states", self._add,
+            QoSProfile(depth=100, reliability=ReliabilityPolicy.BEST_EFFORT), raw=True)
+        self.executor = SingleThreadedExecutor(context=self.context)
+        self.executor.add_node(self.node)
+        self._thread = threading.Thread(target=self._spin, daemon=True)
+        self._thread.start()
+
+    def _add(self, raw: bytes) -> None:
+        self.count += 1
+
+    def _spin(self) -> None:
+        try:
+            while self.context.ok():
+                self.executor.spin_once(timeout_sec=0.1)
+        except Exception:
+            pass
+
+    def close(self) -> None:
+        self.node.destroy_node()
+        self._rclpy.try_shutdown(context=self.context)
+        self._thread.join(timeout=2.0)
+
+
+def run_once(engine: str, rate: float, duration: float, warmup: float, domain_id: int,
+             repo: Path, log_dir: Path, extra: dict | None = None) -> dict:
+    log_dir.mkdir(parents=True, exist_ok=True)
+    env = loop.benchmark_environment(domain_id, repo)
+    env.setdefault("MUJOCO_GL", "egl")
+    overlay = loop.write_overlay(log_dir / "overlay.yaml", {
+        "plant_simulator": {"engine": engine, "publish_rate_hz": rate, "physics_rate_hz": rate,
+                            **(extra or {})}})
+    params = ["--params-file", str(loop.CONFIG), "--params-file", str(overlay)]
+    plant = NodeProcess("plant_simulator", params, env, log_dir)
+    controller = NodeProcess("controller", ["--params-file", str(loop.CONFIG)], env, log_dir)
+    counter = SampleCounter(domain_id)
+    try:
+        plant.start()
+        controller.start()
+        _wait_ready(plant, [controller])
+        time.sleep(warmup)
+        load = loop.loadavg()
+        n0, c0, p0, t0 = counter.count, loop.cpu_seconds(plant.process.pid), \
+            loop.cpu_seconds(controller.process.pid), time.monotonic()
+        time.sleep(duration)
+        n1, c1, p1, t1 = counter.count, loop.cpu_seconds(plant.process.pid), \
+            loop.cpu_seconds(controller.process.pid), time.monotonic()
+        for p in (plant, controller):
+            if not p.running:
+                raise RuntimeError(f"{p.node} died during the run: {p.stderr.strip()[-600:]}")
+    finally:
+        statuses = {p.node: p.stop(timeout=15.0) for p in (controller, plant)
+                    if p.process is not None}
+        counter.close()
+    samples = n1 - n0
+    return {"engine": engine, "rate_hz": rate, "plant_cpu_percent": 100 * (c1 - c0) / (t1 - t0),
+            "samples_per_s": samples / (t1 - t0),
+            "plant_cpu_us_per_sample": 1e6 * (c1 - c0) / samples if samples else float("nan"),
+            "controller_cpu_percent": 100 * (p1 - p0) / (t1 - t0), "loadavg": load,
+            "exit_status": statuses}
+
+
+def tick_time(engine: str, rate: float, calls: int = 20_000) -> dict:
+    """Mean and median of the plant node's timer callback [µs], in-process."""
+    import rclpy
+
+    from zmp_balance.nodes.plant_simulator import PlantSimulatorNode
+    from zmp_balance.params import SCHEMA_BY_NAME  # noqa: F401  (the schema must import)
+
+    context = rclpy.Context()
+    rclpy.init(context=context, args=["--ros-args", "-p", f"engine:={engine}",
+                                      "-p", f"publish_rate_hz:={rate}",
+                                      "-p", f"physics_rate_hz:={rate}",
+                                      "--log-level", "warn"])
+    node = PlantSimulatorNode(context=context)
+    try:
+        node.setup()
+        plant = node._plant
+        h = 1.0 / rate
+        times = []
+        # Drive the plant's clock by hand: one physics step per call, as at rate in real time.
+        clock = [plant.time]
+        node._now = lambda: clock[0]
+        for _ in range(calls):
+            clock[0] += h
+            plant.command(0.0, 0.0, clock[0])
+            t0 = time.perf_counter()
+            node._tick()
+            times.append(time.perf_counter() - t0)
+        times = times[calls // 10:]
+        return {"engine": engine, "tick_mean_us": 1e6 * statistics.fmean(times),
+                "tick_median_us": 1e6 * statistics.median(times)}
+    finally:
+        node.destroy_node()
+        rclpy.shutdown(context=context)
+
+
+def run(engines: list[str], rate: float, duration: float, repeats: int,
+        trees: dict[str, Path], log_root: Path, warmup: float = 2.0, progress=None) -> dict:
+    configurations = [(tree, engine) for tree in trees for engine in engines]
+    names = [f"{tree} {engine}" if len(trees) > 1 else engine for tree, engine in configurations]
+    rows = []
+    domains = iter(DOMAIN_IDS * (1 + repeats * len(configurations) // len(DOMAIN_IDS)))
+    for repeat in range(repeats):
+        for (tree, engine), name in zip(configurations, names, strict=True):
+            row = run_once(engine, rate, duration, warmup, next(domains), trees[tree],
+                           log_root / f"r{repeat}_{tree}_{engine}")
+            row.update(repeat=repeat, tree=tree, name=name)
+            rows.append(row)
+            if progress:
+                progress(row)
+    summary = {}
+    for name in names:
+        mine = [r for r in rows if r["name"] == name]
+        base = [r for r in rows if r["name"] == names[0]]
+        entry = {}
+        for metric in ("plant_cpu_percent", "plant_cpu_us_per_sample", "samples_per_s"):
+            values = [r[metric] for r in mine]
+            ratios = [a[metric] / b[metric] for a, b in zip(mine, base, strict=True)]
+            entry[metric] = statistics.median(values)
+            entry[metric + "_spread"] = [min(values), max(values)]
+            entry[metric + "_ratio"] = statistics.median(ratios)
+            entry[metric + "_ratio_spread"] = [min(ratios), max(ratios)]
+        summary[name] = entry
+    return {"rows": rows, "summary": summary, "names": names}
+
+
+def markdown(results: dict) -> str:
+    names = results.get("names", [])
+    lines = []
+    if names:
+        lines += [f"| plant | CPU % of a core | ratio to {names[0]} | CPU µs per sample | "
+                  f"ratio to {names[0]} | samples/s |", "| --- | --- | --- | --- | --- | --- |"]
+        for name in names:
+            s = results["summary"][name]
+
+            def cell(metric: str, fmt: str, s=s) -> str:
+                lo, hi = s[metric + "_spread"]
+                return f"{s[metric]:{fmt}} [{lo:{fmt}}–{hi:{fmt}}]"
+
+            def ratio(metric: str, s=s) -> str:
+                lo, hi = s[metric + "_ratio_spread"]
+                return f"{s[metric + '_ratio']:.2f} [{lo:.2f}–{hi:.2f}]"
+
+            lines.append(f"| {name} | {cell('plant_cpu_percent', '.1f')} | "
+                         f"{ratio('plant_cpu_percent')} | {cell('plant_cpu_us_per_sample', '.0f')}"
+                         f" | {ratio('plant_cpu_us_per_sample')} | "
+                         f"{results['summary'][name]['samples_per_s']:.0f} |")
+    for t in results.get("tick", []):
+        lines.append(f"\ntick ({t['engine']}): mean {t['tick_mean_us']:.1f} µs, median "
+                     f"{t['tick_median_us']:.1f} µs per call (in-process)")
+    return "\n".join(lines)
+
+
+def _tree(text: str) -> tuple[str, Path]:
+    name, sep, path = text.partition("=")
+    if not sep or not Path(path).is_dir():
+        raise argparse.ArgumentTypeError(f"--tree {text}: expected NAME=DIR (a source tree)")
+    return name, Path(path).resolve()
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="python -m benchmarks.plant_cpu",
+                                     description=__doc__.splitlines()[0])
+    parser.add_argument("--engines", nargs="+", default=["point_mass", "mujoco"],
+                        choices=["point_mass", "mujoco"])
+    parser.add_argument("--rate", type=float, default=1000.0, help="physics and publish rate")
+    parser.add_argument("--duration", type=float, default=10.0)
+    parser.add_argument("--repeats", type=int, default=3)
+    parser.add_argument("--tree", dest="trees", action="append", type=_tree,
+                        metavar="NAME=DIR", help="source tree of the nodes (repeatable)")
+    parser.add_argument("--tick", action="store_true", help="also time the tick in-process")
+    parser.add_argument("--no-loop", action="store_true", help="only the tick (with --tick)")
+    parser.add_argument("--log-dir", type=Path, default=Path("/tmp/zmp_plant_cpu"))
+    parser.add_argument("--json", metavar="FILE")
+    args = parser.parse_args(argv)
+    trees = dict(args.trees or [("this", loop.REPO)])
+    command = "python -m benchmarks.plant_cpu " + " ".join(sys.argv[1:] if argv is None
+                                                            else argv)
+    results: dict = {"command": command.strip()}
+    if not args.no_loop:
+        def progress(r):
+            print(f"  {r['name']:20s} rep {r['repeat']}: plant {r['plant_cpu_percent']:.1f} %, "
+                  f"{r['plant_cpu_us_per_sample']:.0f} µs/sample, {r['samples_per_s']:.0f}/s, "
+                  f"controller {r['controller_cpu_percent']:.1f} %, load "
+                  f"{r['loadavg'][0]:.2f}", file=sys.stderr, flush=True)
+
+        results.update(run(args.engines, args.rate, args.duration, args.repeats, trees,
+                           args.log_dir, progress=progress))
+    if args.tick:
+        results["tick"] = [tick_time(e, args.rate) for e in args.engines]
+    if args.json:
+        Path(args.json).parent.mkdir(parents=True, exist_ok=True)
+        Path(args.json).write_text(json.dumps(results, indent=2) + "\n")
+    print(f"Command: `{results['command']}`\n")
+    print(markdown(results))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
