@@ -6,10 +6,18 @@ line, then stops everything with SIGINT and writes
 
 * a table of tracking metrics (measured on ``zmp/measured``) beside the offline simulation's,
 * ``step_response.png`` (Fig. 7 layout, from the recorded topics),
-* ``closed_loop.mcap`` (every topic, CDR, opens in Foxglove and PlotJuggler).
+* ``closed_loop.mcap`` (every topic, CDR, opens in Foxglove and PlotJuggler),
+* ``robot.mp4`` (or ``robot.gif`` without imageio-ffmpeg) and ``robot_still.png``: the robot's
+  MJCF posed from the recorded joint states, rendered offscreen by MuJoCo (``MUJOCO_GL=egl``
+  unless set), with the measured ZMP (red) and its reference (green) on the floor. Without
+  MuJoCo or an OpenGL context one line says so and the rest is written.
 
-Run: ``ros2 run zmp_balance demo [--step 0.1] [--hold 5] [--out results]`` (or
-``python -m zmp_balance.nodes.demo``; ``scripts/demo.sh`` sets up a venv and runs it).
+``--engine mujoco`` runs the plant on the rigid-body engine (foot free on the floor) instead
+of the point masses (docs/plant_simulator.md).
+
+Run: ``ros2 run zmp_balance demo [--engine point_mass|mujoco] [--step 0.1] [--hold 5]
+[--out results] [--no-video]`` (or ``python -m zmp_balance.nodes.demo``; ``scripts/demo.sh``
+sets up a venv and runs it).
 """
 
 from __future__ import annotations
@@ -36,7 +44,12 @@ TOPICS = {
     "zmp/reference": "geometry_msgs/msg/PointStamped",
     "joint_acceleration_command": "std_msgs/msg/Float64MultiArray",
     "diagnostics": "diagnostic_msgs/msg/DiagnosticArray",
+    "foot/wrench": "geometry_msgs/msg/WrenchStamped",
+    "foot/fallen": "std_msgs/msg/Bool",
+    "zmp/at_support_edge": "std_msgs/msg/Bool",
+    "plant_simulator/diagnostics": "diagnostic_msgs/msg/DiagnosticArray",
 }
+VIDEO_FPS = 25.0
 
 
 @dataclass
@@ -77,6 +90,8 @@ class Recorder:
         self.series = {name: Series() for name in TOPICS}
         self.count = dict.fromkeys(TOPICS, 0)
         self.last_diagnostic: dict[str, str] = {}
+        self.foot_diagnostic: dict[str, str] = {}
+        self.fallen = False
         self._deserialize = deserialize_message
         for topic, type_name in TOPICS.items():
             msg_type = _message_class(type_name)
@@ -114,6 +129,11 @@ class Recorder:
             self.series[topic].add(t, (msg.point.x,))
         elif topic == "joint_acceleration_command" and len(msg.data) >= 2:
             self.series[topic].add(t, tuple(msg.data[:2]))
+        elif topic == "foot/fallen" and msg.data:
+            self.fallen = True
+        elif topic == "plant_simulator/diagnostics":
+            for status in msg.status:
+                self.foot_diagnostic = {kv.key: kv.value for kv in status.values}
         elif topic == "diagnostics":
             for status in msg.status:
                 for kv in status.values:
@@ -192,7 +212,13 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--out", type=Path, default=Path("results"), help="output folder")
     parser.add_argument("--domain-id", type=int, default=None, help="ROS_DOMAIN_ID (default: "
                         "$ROS_DOMAIN_ID or one derived from the pid)")
+    parser.add_argument("--engine", choices=("point_mass", "mujoco"), default="point_mass",
+                        help="plant engine: the point masses of eq. (7) (default) or MuJoCo "
+                             "rigid bodies with the foot free on the floor")
+    parser.add_argument("--no-video", dest="video", action="store_false",
+                        help="skip the rendered video of the run")
     args = parser.parse_args(argv)
+    os.environ.setdefault("MUJOCO_GL", "egl")  # before anything imports MuJoCo
 
     params_file = args.params or config_path()
     try:
@@ -216,7 +242,11 @@ def main(argv: list[str] | None = None) -> int:
 
     recorder = Recorder(args.out / "closed_loop.mcap")
     common = ["--params-file", str(params_file)]
-    plant = NodeProcess("plant_simulator", common, env, logs).start()
+    logs.mkdir(parents=True, exist_ok=True)
+    engine_file = logs / "engine.yaml"  # a later file wins over a /**/plant_simulator section
+    engine_file.write_text(f"/**/plant_simulator:\n  ros__parameters:\n    engine: {args.engine}\n")
+    plant = NodeProcess("plant_simulator", [*common, "--params-file", str(engine_file)], env,
+                        logs).start()
     controller = NodeProcess("controller", common, env, logs).start()
     processes = [plant, controller]
     setpoint: NodeProcess | None = None
@@ -267,7 +297,59 @@ def main(argv: list[str] | None = None) -> int:
         status = status or (0 if clean else 1)
     if status:
         return status
-    return _report(recorder, config, args, t_step)
+    status = _report(recorder, config, args, t_step)
+    _foot_summary(recorder, args.engine)
+    if args.video:
+        _video(recorder, params_file, args, t_step)
+    return status
+
+
+def _foot_summary(recorder: Recorder, engine: str) -> None:
+    foot = recorder.foot_diagnostic
+    if not foot:
+        return
+    print(f"foot ({engine}): max tilt {float(foot['max_tilt_deg']):.3f} deg, max slip "
+          f"{1000 * float(foot['max_slip_m']):.2f} mm, contact losses {foot['contact_losses']}"
+          f", {'FALLEN' if recorder.fallen or foot['fallen'] == 'true' else 'standing'}")
+
+
+def _video(recorder: Recorder, params_file: Path, args, t_step: float) -> None:
+    """robot.mp4/.gif and robot_still.png of the run, or one line saying why not."""
+    from zmp_balance.params import PlantConfig
+    from zmp_balance.tooling import video
+
+    try:
+        values = load_parameter_file(params_file, "plant_simulator")
+        values["engine"] = args.engine
+        plant = PlantConfig.from_parameters(values)
+        from zmp_balance.plants.mujoco import robot_mjcf
+
+        mjcf = (Path(plant.mujoco.model_file).read_text() if plant.mujoco.model_file
+                and plant.mujoco.model_file.lower().endswith((".xml", ".mjcf"))
+                else robot_mjcf(plant))
+    except ImportError as error:
+        print(f"video:     none (no MuJoCo: {error})")
+        return
+    tj, joints = recorder.series["joint_states"].arrays()
+    tz, zmp = recorder.series["zmp/measured"].arrays()
+    tr, ref = recorder.series["zmp/reference"].arrays()
+    if tj.size < 2:
+        print("video:     none (no joint states recorded)")
+        return
+    at = video.frame_times(max(tj[0], t_step - 0.5), tj[-1], VIDEO_FPS)
+    try:
+        frames = video.render_frames(mjcf, plant.joint_names, tj, joints[:, :2], at,
+                                     markers=[(tz, zmp[:, 0], (0.9, 0.1, 0.1, 1.0)),
+                                              (tr, ref[:, 0], (0.1, 0.8, 0.2, 0.8))])
+    except video.NoRenderingError as error:
+        print(f"video:     none (no offscreen OpenGL, MUJOCO_GL={os.environ.get('MUJOCO_GL')}:"
+              f" {error})")
+        return
+    path = video.write_video(frames, args.out / "robot", VIDEO_FPS)
+    # The still: 0.5 s after the step, when the upper body leans furthest.
+    still = video.save_png(frames[min(len(frames) - 1, int(1.0 * VIDEO_FPS))],
+                           args.out / "robot_still.png")
+    print(f"video:     {path} ({len(frames)} frames at {VIDEO_FPS:g} fps), still {still}")
 
 
 def _report(recorder: Recorder, config: ControllerConfig, args, t_step: float) -> int:
