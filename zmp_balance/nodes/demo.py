@@ -346,9 +346,9 @@ def _video(recorder: Recorder, params_file: Path, args, t_step: float) -> None:
               f" {error})")
         return
     path = video.write_video(frames, args.out / "robot", VIDEO_FPS)
-    # The still: 0.5 s after the step, when the upper body leans furthest.
-    still = video.save_png(frames[min(len(frames) - 1, int(1.0 * VIDEO_FPS))],
-                           args.out / "robot_still.png")
+    # The still: when the upper body leans furthest (the two links' swing is most visible).
+    lean = np.abs(np.interp(at, tj, joints[:, 1]))
+    still = video.save_png(frames[int(np.argmax(lean))], args.out / "robot_still.png")
     print(f"video:     {path} ({len(frames)} frames at {VIDEO_FPS:g} fps), still {still}")
 
 

@@ -36,7 +36,7 @@ def render_frames(mjcf: str, joint_names: Sequence[str], times: np.ndarray,
                   foot_qpos: np.ndarray | None = None,
                   markers: Sequence[tuple[np.ndarray, np.ndarray, Sequence[float]]] = (),
                   height: int = 480, width: int = 640,
-                  lookat: Sequence[float] = (0.05, 0.0, 0.75), distance: float = 3.2,
+                  lookat: Sequence[float] = (0.1, 0.0, 0.75), distance: float = 2.7,
                   elevation: float = -8.0) -> list[np.ndarray]:
     """RGB frames (height × width × 3, uint8) of the model posed at the instants ``at``.
 
@@ -50,7 +50,13 @@ def render_frames(mjcf: str, joint_names: Sequence[str], times: np.ndarray,
     except ImportError as error:
         raise NoRenderingError(f"no MuJoCo ({error})") from None
     model = mujoco.MjModel.from_xml_string(mjcf)
+    model.vis.headlight.ambient[:] = 0.35  # a lit scene whatever lights the model has
+    model.vis.headlight.diffuse[:] = 0.6
     data = mujoco.MjData(model)
+    # Each heavy body (> 1 kg) is drawn as a translucent ball at its centre of mass, sized
+    # by its mass, so the two masses of the model show whatever geoms it has.
+    heavy = [(b, 0.1 * (float(model.body_mass[b]) / 30.0) ** (1 / 3))
+             for b in range(1, model.nbody) if model.body_mass[b] > 1.0]
     hinges = []
     for name in joint_names:
         joint = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, name)
@@ -82,12 +88,19 @@ def render_frames(mjcf: str, joint_names: Sequence[str], times: np.ndarray,
             mujoco.mj_kinematics(model, data)
             renderer.update_scene(data, camera)
             scene = renderer.scene
+            for body, radius in heavy:
+                if scene.ngeom < scene.maxgeom:
+                    mujoco.mjv_initGeom(scene.geoms[scene.ngeom], mujoco.mjtGeom.mjGEOM_SPHERE,
+                                        np.array([radius, 0.0, 0.0]), data.xipos[body].copy(),
+                                        np.eye(3).ravel(),
+                                        np.array([0.85, 0.55, 0.2, 0.85], dtype=np.float32))
+                    scene.ngeom += 1
             for series_t, series_x, rgba in markers:
                 if len(series_t) == 0 or scene.ngeom >= scene.maxgeom:
                     continue
                 x = float(np.interp(t, series_t, series_x))
                 mujoco.mjv_initGeom(scene.geoms[scene.ngeom], mujoco.mjtGeom.mjGEOM_SPHERE,
-                                    np.array([0.02, 0.0, 0.0]), np.array([x, -0.08, 0.02]),
+                                    np.array([0.025, 0.0, 0.0]), np.array([x, -0.1, 0.025]),
                                     np.eye(3).ravel(), np.asarray(rgba, dtype=np.float32))
                 scene.ngeom += 1
             frames.append(renderer.render().copy())
