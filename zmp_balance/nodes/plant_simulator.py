@@ -10,7 +10,9 @@ Subscribes:
   ``joint_acceleration_command`` (std_msgs/Float64MultiArray, data = [θ̈1, θ̈2] in
   ``joint_names`` order, rad/s²; clipped to ``acceleration_limits``; best-effort depth 1, so
   it matches reliable and best-effort publishers); ``push`` (std_msgs/Float64MultiArray,
-  data = [Δθ̇1, Δθ̇2] rad/s, a velocity impulse; reliable depth 10).
+  data = [Δθ̇1, Δθ̇2] rad/s, a velocity impulse; reliable depth 10); ``push/hip``
+  (std_msgs/Float64, data = horizontal impulse [N·s] on the hip (the waist, m1), +x forward;
+  engine mujoco only, the point masses have no free body to push; reliable depth 10).
 Publishes at ``publish_rate_hz`` (reliable depth 1):
   ``joint_states`` (sensor_msgs/JointState: name = joint_names, position, velocity; stamp now),
   ``zmp/measured`` (geometry_msgs/PointStamped: x = sagittal ZMP in m, frame ``frame_id``),
@@ -55,7 +57,7 @@ from rcl_interfaces.msg import SetParametersResult
 from rclpy.node import Node
 from rclpy.serialization import serialize_message
 from sensor_msgs.msg import JointState
-from std_msgs.msg import Bool, Float64MultiArray
+from std_msgs.msg import Bool, Float64, Float64MultiArray
 from std_srvs.srv import Trigger
 
 from zmp_balance.control.supervisor import Throttle
@@ -122,19 +124,25 @@ class CdrTemplate:
         return bytes(buffer)
 
 
-def make_engine(config: PlantConfig, start_time: float) -> PlantEngine:
+def make_engine(config: PlantConfig, start_time: float, warn: Any = None) -> PlantEngine:
     """The engine of ``config.engine``; MuJoCo is imported only here, when it is chosen.
 
-    ParameterError (one line, exit status 2) when MuJoCo is missing or its model is invalid.
+    ``warn``: where MuJoCo's own warnings go (one string each) instead of MUJOCO_LOG.TXT in
+    the working directory. ParameterError (one line, exit status 2) when MuJoCo is missing or
+    its model is invalid.
     """
     if config.engine == "point_mass":
         return PlantSimulator(config, start_time)
     try:
+        import mujoco
+
         from zmp_balance.plants.mujoco import MujocoPlant
     except ImportError as error:
         raise ParameterError("engine", config.engine,
                              f"needs the mujoco Python package ({error}); pip install mujoco"
                              ) from None
+    if warn is not None:
+        mujoco.set_mju_user_warning(warn)
     try:
         return MujocoPlant(config, start_time)
     except (ParameterError, PlantDivergedError):
@@ -181,8 +189,8 @@ class PlantSimulatorNode(Node):
         self._values = values
         self._config = config
         self._now = time.perf_counter
-        self._plant = make_engine(config, self._now())
         self._throttle = Throttle(2.0)
+        self._plant = make_engine(config, self._now(), self._mujoco_warning)
         if self.get_parameter("use_sim_time").value:
             def stamp() -> tuple[int, int]:
                 t = self.get_clock().now().seconds_nanoseconds()
@@ -226,6 +234,7 @@ class PlantSimulatorNode(Node):
         self.create_subscription(Float64MultiArray, "joint_acceleration_command", self._on_command,
                                  SENSOR_SUBSCRIBE_QOS)
         self.create_subscription(Float64MultiArray, "push", self._on_push, EVENT_QOS)
+        self.create_subscription(Float64, "push/hip", self._on_push_hip, EVENT_QOS)
         self.create_service(Trigger, "~/push", self._on_push_service)
         self.create_timer(1.0 / config.publish_rate_hz, self._tick)
         self.create_timer(1.0 / FOOT_DIAGNOSTICS_RATE_HZ, self._publish_diagnostics)
@@ -235,6 +244,9 @@ class PlantSimulatorNode(Node):
             f"{config.physics_rate_hz:g} Hz ({self._zmp_source()}), publishing at "
             f"{config.publish_rate_hz:g} Hz; joints held at rest until "
             f"joint_acceleration_command arrives")
+
+    def _mujoco_warning(self, text: str) -> None:
+        self._warn("mujoco", f"MuJoCo: {text.strip()}")
 
     def _zmp_source(self) -> str:
         if self._config.engine == "mujoco":
@@ -262,6 +274,17 @@ class PlantSimulatorNode(Node):
                                f"impulses [rad/s]")
             return
         self.get_logger().info(f"push: joint velocities changed by {list(data)} rad/s")
+
+    def _on_push_hip(self, msg: Float64) -> None:
+        impulse = msg.data
+        push_hip = getattr(self._plant, "push_hip", None)
+        if self._fallen or push_hip is None or not push_hip(impulse):
+            why = ("the robot has fallen" if self._fallen else
+                   f"engine '{self._config.engine}' has no hip to push (use engine mujoco)"
+                   if push_hip is None else "not a finite impulse [N*s]")
+            self._warn("push_hip", f"ignored push/hip {impulse!r}: {why}")
+            return
+        self.get_logger().info(f"push/hip: {impulse:g} N*s on the hip")
 
     def _on_push_service(self, request: Trigger.Request, response: Trigger.Response
                          ) -> Trigger.Response:
