@@ -24,6 +24,9 @@
   <exec_depend>python3-scipy</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
   <exec_depend>python3-matplotlib</exec_depend>
+  <!-- The demo's video (GIF; MP4 with imageio-ffmpeg). MuJoCo (engine: mujoco, the video)
+       and imageio come from pip: requirements.txt. -->
+  <exec_depend>python3-pil</exec_depend>
   <exec_depend>launch</exec_depend>
   <exec_depend>launch_ros</exec_depend>
 

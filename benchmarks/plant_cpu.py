@@ -20,6 +20,11 @@ Two measurements:
 * **Tick time** (``--tick``): the node's timer callback in-process (no executor, no DDS
   peer), ``time.perf_counter`` around 20 000 calls, per engine: what the callback itself
   costs, apart from the executor and the middleware.
+* **Executor thread** (``--spin``): the node spun by its SingleThreadedExecutor in this
+  process for ``--duration`` s while a second context publishes commands at 500 Hz; CPU of the
+  executor's thread alone (getrusage RUSAGE_THREAD), per engine, and for the point mass also
+  with the command taken by its own callback (``callback``: one more executor wake-up per
+  command) instead of by the tick: what the node's Python costs, without the DDS threads.
 
 ``--tree NAME=DIR`` (repeatable) runs the nodes of other source trees (e.g. ``git archive
 <commit> | tar -x -C DIR``) interleaved with each other, for before/after figures in one run;
@@ -170,6 +175,66 @@ def tick_time(engine: str, rate: float, calls: int = 20_000) -> dict:
         rclpy.shutdown(context=context)
 
 
+def spin_cpu(engine: str, rate: float, duration: float, callback: bool = False,
+             domain_id: int = DOMAIN_IDS[-1]) -> dict:
+    """CPU % of the executor thread spinning the plant node in-process (see module doc)."""
+    import os
+    import resource
+
+    import rclpy
+    from rclpy.executors import SingleThreadedExecutor
+    from std_msgs.msg import Float64MultiArray
+
+    from zmp_balance.nodes.plant_simulator import PlantSimulatorNode
+
+    os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+    contexts = [rclpy.Context(), rclpy.Context()]
+    rclpy.init(context=contexts[0], domain_id=domain_id,
+               args=["--ros-args", "-p", f"engine:={engine}", "-p", f"publish_rate_hz:={rate}",
+                     "-p", f"physics_rate_hz:={rate}", "--log-level", "warn"])
+    rclpy.init(context=contexts[1], domain_id=domain_id)
+    node = PlantSimulatorNode(context=contexts[0])
+    node.setup()
+    if callback and getattr(node, "_poll_commands", False):  # back in the wait set
+        node._subscriptions.append(node._command_sub)
+        node._poll_commands = False
+    executor = SingleThreadedExecutor(context=contexts[0])
+    executor.add_node(node)
+    sender = rclpy.create_node("plant_cpu_sender", context=contexts[1])
+    publisher = sender.create_publisher(Float64MultiArray, "joint_acceleration_command", 1)
+    message = Float64MultiArray(data=[0.0, 0.0])
+    sender.create_timer(0.002, lambda: publisher.publish(message))
+    sending = SingleThreadedExecutor(context=contexts[1])
+    sending.add_node(sender)
+    thread = threading.Thread(target=sending.spin, daemon=True)
+    thread.start()
+    try:
+        end = time.monotonic() + 2.0  # warm-up: discovery, the first commands
+        while time.monotonic() < end:
+            executor.spin_once(timeout_sec=0.1)
+        steps0, commands0 = node._plant.steps, node._plant.commands
+        usage0, t0 = resource.getrusage(resource.RUSAGE_THREAD), time.monotonic()
+        end = t0 + duration
+        while time.monotonic() < end:
+            executor.spin_once(timeout_sec=0.1)
+        usage1, t1 = resource.getrusage(resource.RUSAGE_THREAD), time.monotonic()
+        wall = t1 - t0
+        cpu = (usage1.ru_utime + usage1.ru_stime - usage0.ru_utime - usage0.ru_stime) / wall
+        taken_by = "tick" if getattr(node, "_poll_commands", False) else "callback"
+        return {"engine": engine, "command": taken_by,
+                "executor_thread_cpu_percent": 100 * cpu,
+                "steps_per_s": (node._plant.steps - steps0) / wall,
+                "commands_per_s": (node._plant.commands - commands0) / wall}
+    finally:
+        sending.shutdown(timeout_sec=1.0)
+        executor.shutdown(timeout_sec=1.0)
+        node.destroy_node()
+        sender.destroy_node()
+        for context in contexts:
+            rclpy.try_shutdown(context=context)
+        thread.join(timeout=2.0)
+
+
 def run(engines: list[str], rate: float, duration: float, repeats: int,
         trees: dict[str, Path], log_root: Path, warmup: float = 2.0, progress=None) -> dict:
     configurations = [(tree, engine) for tree in trees for engine in engines]
@@ -221,6 +286,10 @@ def markdown(results: dict) -> str:
                          f"{ratio('plant_cpu_percent')} | {cell('plant_cpu_us_per_sample', '.0f')}"
                          f" | {ratio('plant_cpu_us_per_sample')} | "
                          f"{results['summary'][name]['samples_per_s']:.0f} |")
+    for r in results.get("spin", []):
+        lines.append(f"\nexecutor thread ({r['engine']}, command taken by the {r['command']}): "
+                     f"{r['executor_thread_cpu_percent']:.1f} % of a core, "
+                     f"{r['steps_per_s']:.0f} steps/s, {r['commands_per_s']:.0f} commands/s")
     for t in results.get("tick", []):
         lines.append(f"\ntick ({t['engine']}): mean {t['tick_mean_us']:.1f} µs, median "
                      f"{t['tick_median_us']:.1f} µs per call (in-process)")
@@ -245,7 +314,10 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--tree", dest="trees", action="append", type=_tree,
                         metavar="NAME=DIR", help="source tree of the nodes (repeatable)")
     parser.add_argument("--tick", action="store_true", help="also time the tick in-process")
-    parser.add_argument("--no-loop", action="store_true", help="only the tick (with --tick)")
+    parser.add_argument("--spin", action="store_true",
+                        help="also the executor thread's CPU in-process")
+    parser.add_argument("--no-loop", action="store_true",
+                        help="skip the process runs (only --tick / --spin)")
     parser.add_argument("--log-dir", type=Path, default=Path("/tmp/zmp_plant_cpu"))
     parser.add_argument("--json", metavar="FILE")
     args = parser.parse_args(argv)
@@ -262,6 +334,12 @@ def main(argv: list[str] | None = None) -> int:
 
         results.update(run(args.engines, args.rate, args.duration, args.repeats, trees,
                            args.log_dir, progress=progress))
+    if args.spin:
+        results["spin"] = []
+        for _ in range(args.repeats):  # interleaved, as the process runs
+            for engine in args.engines:
+                for callback in ((False, True) if engine == "point_mass" else (False,)):
+                    results["spin"].append(spin_cpu(engine, args.rate, args.duration, callback))
     if args.tick:
         results["tick"] = [tick_time(e, args.rate) for e in args.engines]
     if args.json:

@@ -3,6 +3,7 @@
     ros2 launch zmp_balance balance.launch.py
     ros2 launch zmp_balance balance.launch.py namespace:=robot_a setpoint_value:=0.05
     ros2 launch zmp_balance balance.launch.py params_file:=/path/to/my.yaml use_setpoint:=false
+    ros2 launch zmp_balance balance.launch.py engine:=mujoco    # rigid bodies, foot on the floor
 
 Every node reads ``params_file`` (default: the package's config/zmp_balance.yaml); its
 sections ``/**/controller`` etc. match the nodes in any namespace.
@@ -23,6 +24,7 @@ def generate_launch_description() -> LaunchDescription:
     params_file = LaunchConfiguration("params_file")
     use_setpoint = LaunchConfiguration("use_setpoint")
     setpoint_value = LaunchConfiguration("setpoint_value")
+    engine = LaunchConfiguration("engine")
     default_params = PathJoinSubstitution(
         [FindPackageShare("zmp_balance"), "config", "zmp_balance.yaml"])
 
@@ -35,9 +37,12 @@ def generate_launch_description() -> LaunchDescription:
                               description="Start the setpoint node (zmp/reference publisher)"),
         DeclareLaunchArgument("setpoint_value", default_value="0.1",
                               description="Constant ZMP reference x of the setpoint node [m]"),
+        DeclareLaunchArgument("engine", default_value="point_mass",
+                              description="plant_simulator physics: point_mass or mujoco "
+                                          "(docs/plant_simulator.md)"),
         Node(package="zmp_balance", executable="plant_simulator", name="plant_simulator",
-             namespace=namespace, parameters=[params_file], output="screen",
-             emulate_tty=True),
+             namespace=namespace, parameters=[params_file, {"engine": engine}],
+             output="screen", emulate_tty=True),
         Node(package="zmp_balance", executable="controller", name="controller",
              namespace=namespace, parameters=[params_file], output="screen", emulate_tty=True),
         Node(package="zmp_balance", executable="setpoint", name="setpoint",

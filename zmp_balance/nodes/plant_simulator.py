@@ -231,8 +231,18 @@ class PlantSimulatorNode(Node):
         self._fallen_pub = self.create_publisher(Bool, "foot/fallen", LATCHED_QOS)
         self._fallen_pub.publish(Bool(data=False))
         self._diag_pub = self.create_publisher(DiagnosticArray, "~/diagnostics", RELIABLE_QOS)
-        self.create_subscription(Float64MultiArray, "joint_acceleration_command", self._on_command,
-                                 SENSOR_SUBSCRIBE_QOS)
+        self._command_sub = self.create_subscription(
+            Float64MultiArray, "joint_acceleration_command", self._on_command,
+            SENSOR_SUBSCRIBE_QOS)
+        # The tick takes the newest command itself (_take_command), so the executor wakes once
+        # per tick instead of once per tick and once per command: the physics holds the latest
+        # command until the next tick anyway. Hidden from the executor's wait set (rclpy keeps
+        # a node's subscriptions in Node._subscriptions); without that list, the callback runs.
+        try:
+            self._subscriptions.remove(self._command_sub)
+            self._poll_commands = True
+        except (AttributeError, ValueError):
+            self._poll_commands = False
         self.create_subscription(Float64MultiArray, "push", self._on_push, EVENT_QOS)
         self.create_subscription(Float64, "push/hip", self._on_push_hip, EVENT_QOS)
         self.create_service(Trigger, "~/push", self._on_push_service)
@@ -313,9 +323,24 @@ class PlantSimulatorNode(Node):
         if self._throttle.due(key, self._now()):
             self.get_logger().warning(message)
 
+    def _take_command(self) -> None:
+        sub = self._command_sub
+        with sub.handle:
+            taken = sub.handle.take_message(Float64MultiArray, False)
+        if taken is not None:
+            self._on_command(taken[0])
+
+    def destroy_node(self) -> None:
+        if getattr(self, "_poll_commands", False):  # back in the list the node destroys
+            self._subscriptions.append(self._command_sub)
+            self._poll_commands = False
+        super().destroy_node()
+
     def _tick(self) -> None:
         if self._fallen:
             return
+        if self._poll_commands:
+            self._take_command()
         plant = self._plant
         try:
             plant.advance_to(self._now())
