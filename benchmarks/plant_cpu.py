@@ -21,10 +21,11 @@ Two measurements:
   peer), ``time.perf_counter`` around 20 000 calls, per engine: what the callback itself
   costs, apart from the executor and the middleware.
 * **Executor thread** (``--spin``): the node spun by its SingleThreadedExecutor in this
-  process for ``--duration`` s while a second context publishes commands at 500 Hz; CPU of the
-  executor's thread alone (getrusage RUSAGE_THREAD), per engine, and for the point mass also
-  with the command taken by its own callback (``callback``: one more executor wake-up per
-  command) instead of by the tick: what the node's Python costs, without the DDS threads.
+  process for ``--duration`` s, in closed loop with the controller (a separate process); CPU
+  of the executor's thread alone (getrusage RUSAGE_THREAD), per engine, and for the point
+  mass also with the command taken by its own callback (``callback``: one more executor
+  wake-up per command) instead of by the tick: what the node's Python costs, without the
+  middleware's threads.
 
 ``--tree NAME=DIR`` (repeatable) runs the nodes of other source trees (e.g. ``git archive
 <commit> | tar -x -C DIR``) interleaved with each other, for before/after figures in one run;
@@ -176,40 +177,41 @@ def tick_time(engine: str, rate: float, calls: int = 20_000) -> dict:
 
 
 def spin_cpu(engine: str, rate: float, duration: float, callback: bool = False,
-             domain_id: int = DOMAIN_IDS[-1]) -> dict:
-    """CPU % of the executor thread spinning the plant node in-process (see module doc)."""
+             domain_id: int = DOMAIN_IDS[-1], log_dir: Path = Path("/tmp/zmp_plant_cpu")
+             ) -> dict:
+    """CPU % of the executor thread spinning the plant node in this process, in closed loop
+    with the controller (a separate process, the package's config), see the module doc."""
     import os
     import resource
 
     import rclpy
     from rclpy.executors import SingleThreadedExecutor
-    from std_msgs.msg import Float64MultiArray
 
     from zmp_balance.nodes.plant_simulator import PlantSimulatorNode
 
     os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
-    contexts = [rclpy.Context(), rclpy.Context()]
-    rclpy.init(context=contexts[0], domain_id=domain_id,
+    context = rclpy.Context()
+    rclpy.init(context=context, domain_id=domain_id,
                args=["--ros-args", "-p", f"engine:={engine}", "-p", f"publish_rate_hz:={rate}",
                      "-p", f"physics_rate_hz:={rate}", "--log-level", "warn"])
-    rclpy.init(context=contexts[1], domain_id=domain_id)
-    node = PlantSimulatorNode(context=contexts[0])
+    node = PlantSimulatorNode(context=context)
     node.setup()
     if callback and getattr(node, "_poll_commands", False):  # back in the wait set
         node._subscriptions.append(node._command_sub)
         node._poll_commands = False
-    executor = SingleThreadedExecutor(context=contexts[0])
+    executor = SingleThreadedExecutor(context=context)
     executor.add_node(node)
-    sender = rclpy.create_node("plant_cpu_sender", context=contexts[1])
-    publisher = sender.create_publisher(Float64MultiArray, "joint_acceleration_command", 1)
-    message = Float64MultiArray(data=[0.0, 0.0])
-    sender.create_timer(0.002, lambda: publisher.publish(message))
-    sending = SingleThreadedExecutor(context=contexts[1])
-    sending.add_node(sender)
-    thread = threading.Thread(target=sending.spin, daemon=True)
-    thread.start()
+    env = loop.benchmark_environment(domain_id, Path.cwd())
+    controller = NodeProcess("controller", ["--params-file", str(loop.CONFIG)], env,
+                             log_dir / f"spin_{engine}")
+    controller.start()
     try:
-        end = time.monotonic() + 2.0  # warm-up: discovery, the first commands
+        end = time.monotonic() + 30.0
+        while node._plant.commands < 100:  # discovery, the controller's first commands
+            executor.spin_once(timeout_sec=0.1)
+            if time.monotonic() > end or not controller.running:
+                raise RuntimeError(f"no commands: {controller.stderr.strip()[-600:]}")
+        end = time.monotonic() + 2.0  # warm-up
         while time.monotonic() < end:
             executor.spin_once(timeout_sec=0.1)
         steps0, commands0 = node._plant.steps, node._plant.commands
@@ -224,15 +226,15 @@ def spin_cpu(engine: str, rate: float, duration: float, callback: bool = False,
         return {"engine": engine, "command": taken_by,
                 "executor_thread_cpu_percent": 100 * cpu,
                 "steps_per_s": (node._plant.steps - steps0) / wall,
-                "commands_per_s": (node._plant.commands - commands0) / wall}
+                "commands_per_s": (node._plant.commands - commands0) / wall,
+                "executor_thread_cpu_us_per_step": 1e6 * cpu * wall
+                / max(1, node._plant.steps - steps0),
+                "loadavg": loop.loadavg()}
     finally:
-        sending.shutdown(timeout_sec=1.0)
+        controller.stop(timeout=15.0)
         executor.shutdown(timeout_sec=1.0)
         node.destroy_node()
-        sender.destroy_node()
-        for context in contexts:
-            rclpy.try_shutdown(context=context)
-        thread.join(timeout=2.0)
+        rclpy.try_shutdown(context=context)
 
 
 def run(engines: list[str], rate: float, duration: float, repeats: int,
@@ -289,7 +291,9 @@ def markdown(results: dict) -> str:
     for r in results.get("spin", []):
         lines.append(f"\nexecutor thread ({r['engine']}, command taken by the {r['command']}): "
                      f"{r['executor_thread_cpu_percent']:.1f} % of a core, "
-                     f"{r['steps_per_s']:.0f} steps/s, {r['commands_per_s']:.0f} commands/s")
+                     f"{r['executor_thread_cpu_us_per_step']:.0f} µs per physics step, "
+                     f"{r['steps_per_s']:.0f} steps/s, {r['commands_per_s']:.0f} commands/s, "
+                     f"load {r['loadavg'][0]:.2f}")
     for t in results.get("tick", []):
         lines.append(f"\ntick ({t['engine']}): mean {t['tick_mean_us']:.1f} µs, median "
                      f"{t['tick_median_us']:.1f} µs per call (in-process)")

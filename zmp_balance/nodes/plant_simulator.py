@@ -35,7 +35,8 @@ simulated: ``joint_states``, ``zmp/measured`` and ``foot/wrench`` stop (the cont
 ``state_timeout`` puts it in safe mode), ``foot/fallen`` turns true and the diagnostics say
 why, until the node is restarted. A numerical blow-up of the engine
 (:class:`~zmp_balance.plants.base.PlantDivergedError`, or any non-finite value in a sample)
-ends the node with one ``[FATAL]`` line and exit status 1; nothing non-finite is published.
+ends the node with one ``[FATAL]`` line and exit status 1 (the clean shutdown of a SIGTERM);
+nothing non-finite is published.
 
 The three high-rate messages are serialized once by rclpy at start and then published as CDR
 bytes with only the stamp and the numbers rewritten in place (:class:`CdrTemplate`), and
@@ -46,7 +47,10 @@ together a third of the callback's cost (docs/plant_simulator.md, benchmarks/pla
 from __future__ import annotations
 
 import math
+import os
+import signal
 import struct
+import threading
 import time
 from collections.abc import Sequence
 from typing import Any
@@ -347,11 +351,13 @@ class PlantSimulatorNode(Node):
             sample = plant.sample()
         except PlantDivergedError as error:
             self._diverged(str(error))
+            return
         force, torque = sample.force, sample.torque
         values = (sample.theta1, sample.theta2, sample.dtheta1, sample.dtheta2)
         # One sum is finite only if every term is: the cheap check before anything goes out.
         if not math.isfinite(sum(values) + sample.zmp + sum(force) + sum(torque)):
-            self._diverged(f"non-finite sample {sample}")
+            self._diverged(f"{self._config.engine} physics gave a non-finite sample {sample}")
+            return
         foot = sample.foot
         if foot.fallen:
             self._fall(sample)
@@ -418,12 +424,14 @@ class PlantSimulatorNode(Node):
         self._publish_diagnostics()
 
     def _diverged(self, reason: str) -> None:
-        self._fallen = True  # nothing more is published, whatever the executor does next
-        self.get_logger().fatal(
-            f"the {self._config.engine} physics diverged at t = "
-            f"{self._plant.time:.3f} s ({reason.splitlines()[0] if reason else 'no detail'}): "
-            f"stopping (try a higher physics_rate_hz or lower mujoco.torque_limits)")
-        raise _DivergedError(reason)
+        """One [FATAL] line, nothing more published, then the clean stop of a SIGTERM
+        (:func:`zmp_balance.nodes.common.run`'s handler); :func:`main` returns 1. Raising
+        from the callback instead would print the executor's traceback (EventsExecutor)."""
+        self._fallen = True  # nothing more is published
+        _DIVERGED.set()
+        first = reason.strip().splitlines()[0] if reason.strip() else "no detail"
+        self.get_logger().fatal(f"physics diverged, stopping: {first}")
+        os.kill(os.getpid(), signal.SIGTERM)
 
     def _publish_diagnostics(self) -> None:
         foot = self._foot
@@ -464,8 +472,8 @@ class PlantSimulatorNode(Node):
         self._diag_pub.publish(array)
 
 
-class _DivergedError(PlantDivergedError):
-    """Raised out of the timer callback after the one [FATAL] line: ends :func:`main`."""
+_DIVERGED = threading.Event()
+"""Set when the physics diverged: :func:`main` then exits with status 1."""
 
 
 def _text(value: Any) -> str:
@@ -479,10 +487,8 @@ def _text(value: Any) -> str:
 def main(args: list[str] | None = None) -> int:
     """Console script ``plant_simulator``: exit status 0 on SIGINT, 2 for bad parameters, 1
     when the physics diverged (after its one [FATAL] line; :func:`run` has cleaned up)."""
-    try:
-        return run(PlantSimulatorNode, PLANT, args)
-    except _DivergedError:
-        return 1
+    status = run(PlantSimulatorNode, PLANT, args)
+    return 1 if _DIVERGED.is_set() and status == 0 else status
 
 
 if __name__ == "__main__":
