@@ -12,7 +12,7 @@ import time
 import pytest
 import ros_harness
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
-from geometry_msgs.msg import PointStamped, WrenchStamped
+from geometry_msgs.msg import PointStamped, PoseStamped, WrenchStamped
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from ros_harness import diagnostic_values
 from sensor_msgs.msg import JointState
@@ -51,6 +51,12 @@ def foot(items) -> dict[str, str]:
     return {kv.key: kv.value for kv in items[-1][1].status[0].values}
 
 
+def tilt_deg(msg: PoseStamped) -> float:
+    """Angle of the sole normal from the vertical: R[2, 2] = 1 − 2 (qx² + qy²)."""
+    q = msg.pose.orientation
+    return math.degrees(math.acos(max(-1.0, min(1.0, 1.0 - 2.0 * (q.x * q.x + q.y * q.y)))))
+
+
 def all_finite(states, zmp, wrenches) -> bool:
     numbers = []
     for _, m in states.items():
@@ -70,6 +76,7 @@ def start_loop(launcher, observer):
         "control": observer.collect(DiagnosticArray, "diagnostics"),
         "foot": observer.collect(DiagnosticArray, "plant_simulator/diagnostics"),
         "fallen": observer.collect(Bool, "foot/fallen", LATCHED),
+        "pose": observer.collect(PoseStamped, "foot/pose"),
     }
     plant = launcher.start("plant_simulator", parameters=MUJOCO, env=ENV)
     controller = launcher.start("controller")
@@ -100,8 +107,10 @@ def test_the_controller_takes_the_mujoco_robot_through_the_step(launcher, observ
 
     items = zmp.wait_for(done, timeout=25.0, processes=live, what="4.5 s after the step")
     t_move = moved_at(items)
-    window = [m.point.x for _, m in items if t_move + 4.0 <= stamp(m) <= t_move + 4.5]
-    assert len(window) > 100
+    # Settled (2 % settling time 3.0 s in the demo): the last second. The observer may lose
+    # samples on a busy machine (depth-1 publishers), so only some of the ~1000 are needed.
+    window = [m.point.x for _, m in items if t_move + 3.5 <= stamp(m) <= t_move + 4.5]
+    assert len(window) > 50
     error = max(abs(x - STEP) for x in window)
     assert error < 0.02 * STEP, f"CoP error {error:.4g} m 4 s after the step"
 
@@ -124,6 +133,11 @@ def test_the_controller_takes_the_mujoco_robot_through_the_step(launcher, observ
     assert topics["wrenches"].latest().header.frame_id == "foot_ft"
     assert all_finite(topics["states"], zmp, topics["wrenches"])
     assert topics["fallen"].latest().data is False
+    # foot/pose (50 Hz) agrees: the sole stayed flat and put, in frame_id.
+    poses = [m for _, m in topics["pose"].items() if stamp(m) > t_move]
+    assert len(poses) > 3.0 * 50 and poses[-1].header.frame_id == "base_footprint"
+    assert max(tilt_deg(m) for m in poses) < 0.5
+    assert max(math.hypot(m.pose.position.x, m.pose.position.y) for m in poses) < 0.005
 
 
 def test_a_hip_push_is_recovered_and_a_harder_one_tips_the_foot_and_is_reported(
@@ -156,6 +170,7 @@ def test_a_hip_push_is_recovered_and_a_harder_one_tips_the_foot_and_is_reported(
                                           processes=live))
     assert topics["foot"].latest().status[0].level == DiagnosticStatus.ERROR
     assert float(values["max_tilt_deg"]) > 10.0  # the foot tipped
+    assert tilt_deg(topics["pose"].latest()) > 5.0  # and foot/pose showed it tipping
     assert "has fallen" in plant.stderr + plant.stdout
     # No longer simulated: joint_states stop, so the controller's watchdog goes to safe mode.
     fell = stamp(states.latest())

@@ -46,6 +46,7 @@ TOPICS = {
     "diagnostics": "diagnostic_msgs/msg/DiagnosticArray",
     "foot/wrench": "geometry_msgs/msg/WrenchStamped",
     "foot/fallen": "std_msgs/msg/Bool",
+    "foot/pose": "geometry_msgs/msg/PoseStamped",
     "zmp/at_support_edge": "std_msgs/msg/Bool",
     "plant_simulator/diagnostics": "diagnostic_msgs/msg/DiagnosticArray",
 }
@@ -129,6 +130,9 @@ class Recorder:
             self.series[topic].add(t, (msg.point.x,))
         elif topic == "joint_acceleration_command" and len(msg.data) >= 2:
             self.series[topic].add(t, tuple(msg.data[:2]))
+        elif topic == "foot/pose":
+            o, q = msg.pose.position, msg.pose.orientation
+            self.series[topic].add(t, (o.x, o.y, o.z, q.w, q.x, q.y, q.z))
         elif topic == "foot/fallen" and msg.data:
             self.fallen = True
         elif topic == "plant_simulator/diagnostics":
@@ -333,12 +337,15 @@ def _video(recorder: Recorder, params_file: Path, args, t_step: float) -> None:
     tj, joints = recorder.series["joint_states"].arrays()
     tz, zmp = recorder.series["zmp/measured"].arrays()
     tr, ref = recorder.series["zmp/reference"].arrays()
+    tf, foot = recorder.series["foot/pose"].arrays()  # engine mujoco: the foot as it moved
     if tj.size < 2:
         print("video:     none (no joint states recorded)")
         return
     at = video.frame_times(max(tj[0], t_step - 0.5), tj[-1], VIDEO_FPS)
     try:
         frames = video.render_frames(mjcf, plant.joint_names, tj, joints[:, :2], at,
+                                     foot_times=tf if foot.shape[1] == 7 else None,
+                                     foot_qpos=foot if foot.shape[1] == 7 else None,
                                      markers=[(tz, zmp[:, 0], (0.9, 0.1, 0.1, 1.0)),
                                               (tr, ref[:, 0], (0.1, 0.8, 0.2, 0.8))])
     except video.NoRenderingError as error:

@@ -25,7 +25,9 @@ Publishes at ``publish_rate_hz`` (reliable depth 1):
   ``foot/fallen`` (std_msgs/Bool: true once the robot has fallen);
   ``~/diagnostics`` (diagnostic_msgs/DiagnosticArray at :data:`FOOT_DIAGNOSTICS_RATE_HZ`,
   status "plant_simulator: foot": tilt, slip, contact, fallen, their worst values since the
-  start and counters; reliable depth 10).
+  start and counters; reliable depth 10); with engine mujoco, ``foot/pose``
+  (geometry_msgs/PoseStamped at :data:`FOOT_POSE_RATE_HZ`, frame ``frame_id``: the sole frame,
+  i.e. the pose of ``wrench_frame_id``, as the foot tips and slips; reliable depth 1).
 Service:
   ``~/push`` (std_srvs/Trigger) applies ``push.impulse``.
 
@@ -56,7 +58,7 @@ from collections.abc import Sequence
 from typing import Any
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
-from geometry_msgs.msg import PointStamped, WrenchStamped
+from geometry_msgs.msg import PointStamped, PoseStamped, WrenchStamped
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.node import Node
 from rclpy.serialization import serialize_message
@@ -85,6 +87,8 @@ __all__ = ["FOOT_DIAGNOSTICS_RATE_HZ", "CdrTemplate", "PlantSimulatorNode", "mak
 
 FOOT_DIAGNOSTICS_RATE_HZ = 5.0
 """Rate of the foot diagnostics [Hz]."""
+FOOT_POSE_RATE_HZ = 50.0
+"""Rate of foot/pose [Hz] (engine mujoco): enough for a video or a display."""
 TILT_WARN = math.radians(1.0)
 SLIP_WARN = 0.005
 """Foot diagnostics turn WARN above this tilt [rad] or slip [m], or out of contact; ERROR once
@@ -169,6 +173,26 @@ def _wrench_slot(part: str, axis: str):
     return set_slot
 
 
+def _pose_slot(part: str, axis: str):
+    def set_slot(msg: PoseStamped, value: float) -> None:
+        setattr(getattr(msg.pose, part), axis, value)
+    return set_slot
+
+
+def _free_body(plant: Any) -> tuple[int | None, tuple[float, float]]:
+    """The MuJoCo body on the free joint (the foot) and the xy of ``frame_id``'s origin in
+    MuJoCo's world (the engine's ``origin``: the sole origin after settling)."""
+    import mujoco
+
+    model = getattr(plant, "model", None)
+    if model is None:
+        return None, (0.0, 0.0)
+    free = [j for j in range(model.njnt) if model.jnt_type[j] == mujoco.mjtJoint.mjJNT_FREE]
+    origin = getattr(plant, "origin", (0.0, 0.0))
+    return (int(model.jnt_bodyid[free[0]]) if free else None,
+            (float(origin[0]), float(origin[1])))
+
+
 def _set_zmp(msg: PointStamped, value: float) -> None:
     msg.point.x = value
 
@@ -217,6 +241,17 @@ class PlantSimulatorNode(Node):
         wrench.header.frame_id = config.wrench_frame_id
         self._wrench = CdrTemplate(wrench, [_wrench_slot(part, axis) for part in
                                             ("force", "torque") for axis in "xyz"])
+        self._foot_pose = self._foot_body = None
+        if config.engine == "mujoco":
+            self._foot_body, self._foot_origin = _free_body(self._plant)
+        if self._foot_body is not None:
+            pose = PoseStamped()
+            pose.header.frame_id = config.frame_id
+            self._foot_pose = CdrTemplate(pose, [_pose_slot(part, axis) for part, axis in (
+                ("position", "x"), ("position", "y"), ("position", "z"),
+                ("orientation", "w"), ("orientation", "x"), ("orientation", "y"),
+                ("orientation", "z"))])
+            self._pose_next = -math.inf  # the plant's time of the next foot/pose
         self._edge = Bool()
         self._edge_state: bool | None = None
         self._commanded: bool | None = None
@@ -231,6 +266,8 @@ class PlantSimulatorNode(Node):
         self._zmp_pub = self.create_publisher(PointStamped, "zmp/measured", SENSOR_PUBLISH_QOS)
         self._wrench_pub = self.create_publisher(WrenchStamped, "foot/wrench",
                                                  SENSOR_PUBLISH_QOS)
+        if self._foot_pose is not None:
+            self._pose_pub = self.create_publisher(PoseStamped, "foot/pose", SENSOR_PUBLISH_QOS)
         self._edge_pub = self.create_publisher(Bool, "zmp/at_support_edge", LATCHED_QOS)
         self._fallen_pub = self.create_publisher(Bool, "foot/fallen", LATCHED_QOS)
         self._fallen_pub.publish(Bool(data=False))
@@ -368,6 +405,10 @@ class PlantSimulatorNode(Node):
         self._zmp_pub.publish(self._zmp.pack(sec, nanosec, (sample.zmp,)))
         self._js_pub.publish(self._js.pack(sec, nanosec, values))
         self._wrench_pub.publish(self._wrench.pack(sec, nanosec, force + torque))
+        if self._foot_pose is not None and plant.time >= self._pose_next:
+            # By the plant's time, not by ticks: late ticks (a busy CPU) keep the rate.
+            self._pose_next = max(self._pose_next + 1.0 / FOOT_POSE_RATE_HZ, plant.time)
+            self._publish_foot_pose(sec, nanosec)
         self._foot = foot
         if foot.tilt > self._max_tilt:
             self._max_tilt = foot.tilt
@@ -385,6 +426,16 @@ class PlantSimulatorNode(Node):
                 self.get_logger().warning(
                     f"no joint_acceleration_command for {self._config.command_timeout:g} s: "
                     f"bringing the joints to rest")
+
+    def _publish_foot_pose(self, sec: int, nanosec: int) -> None:
+        data, body = self._plant.data, self._foot_body
+        x, y, z = data.xpos[body]
+        w, qx, qy, qz = data.xquat[body]
+        ox, oy = self._foot_origin
+        values = (float(x) - ox, float(y) - oy, float(z), float(w), float(qx), float(qy),
+                  float(qz))
+        if math.isfinite(sum(values)):
+            self._pose_pub.publish(self._foot_pose.pack(sec, nanosec, values))
 
     def _edge_changed(self, sample: PlantSample) -> None:
         previous, self._edge_state = self._edge_state, sample.at_support_edge

@@ -42,8 +42,9 @@ def render_frames(mjcf: str, joint_names: Sequence[str], times: np.ndarray,
 
     ``times``/``joints``: the recorded joint_states (N, and N × 2 angles [θ1, θ2] in
     ``joint_names`` order); ``foot_times``/``foot_qpos`` (M, M × 7: x y z, quaternion w x y z
-    of the foot's free joint), optional. ``markers``: (times, x, rgba) series drawn as small
-    spheres on the floor in front of the foot (e.g. the measured ZMP and its reference).
+    of the foot's free joint, e.g. the plant's ``foot/pose``), optional. ``markers``: (times,
+    x, rgba) series drawn as small spheres on the floor in front of the foot (e.g. the
+    measured ZMP and its reference).
     """
     try:
         import mujoco
