@@ -152,16 +152,20 @@ def test_slow_motions_give_the_point_mass_zmp_within_the_inertia_and_foot_bound(
     # p swings about ±0.04 m: inside the sole (heel at −0.05 m).
     amplitude1, amplitude2, omega = 0.03, -0.05, 2.0
     plant = make(initial_state=[0.0, 0.0, amplitude1 * omega, amplitude2 * omega])
-    worst_exact = worst_pm = worst_bound = worst_ft = 0.0
-    tilt = 0.0
+    worst_exact = worst_pm = worst_bound = worst_ft = worst_pitched = 0.0
+    tilt = worst_fz = foot_speed = 0.0
     for _ in range(3000):
         t = plant.time
         a1 = -amplitude1 * omega**2 * math.sin(omega * t)
         a2 = -amplitude2 * omega**2 * math.sin(omega * t)
+        rotation = plant.data.xmat[plant._ix.foot_body].reshape(3, 3)
+        pitch = math.atan2(rotation[0, 2], rotation[2, 2])  # the foot's, on the soft floor
         plant.command(a1, a2, t)
         plant.step()
         state = plant.force_state
         exact, total = _expected_cop(*state, a1, a2)
+        pitched, _ = _expected_cop(state[0] + pitch, *state[1:], a1, a2)
+        worst_pitched = max(worst_pitched, abs(plant.cop() - pitched))
         point_mass = nonlinear_zmp(_ROBOT, *state, a1, a2)
         s = plant.sample()
         tilt = max(tilt, s.foot.tilt)
@@ -176,13 +180,20 @@ def test_slow_motions_give_the_point_mass_zmp_within_the_inertia_and_foot_bound(
         foot_x = plant.data.xpos[plant._ix.foot_body][0] - plant.origin[0]
         worst_ft = max(worst_ft, abs(px + foot_x - p)
                        - FOOT * G * abs(X_FOOT - p) / total)
+        # No chatter of the light foot: the sensor carries Σ m (z̈ + g) of the masses above,
+        # and the foot barely moves.
+        worst_fz = max(worst_fz, abs(s.force[2] - (total - FOOT * G)))
+        foot_speed = max(foot_speed, float(np.abs(plant.data.qvel[:6]).max()))
     assert tilt < 5e-4 and s.foot.in_contact and not s.foot.fallen
     # Left over: the foot's pitch on the compliant floor tilts the robot (CoM height × tilt).
     residual = 1.3 * tilt + 2e-5
     assert worst_exact < residual
+    assert worst_pitched < 5e-5  # with the foot's pitch in the lean: 30 µm left (soft contact)
     assert worst_pm < residual
     assert worst_bound < 1e-3  # the point-mass model is right to 1 mm for slow motions
     assert worst_ft < residual
+    assert worst_fz < 0.1  # N of 687 N (0.06 seen: the foot's pitching on the soft floor)
+    assert foot_speed < 1e-3  # m/s and rad/s
 
 
 def test_a_small_hip_push_changes_the_joint_rates_by_the_inverse_inertia():
@@ -248,7 +259,8 @@ def test_a_gentle_lean_past_the_toe_tips_the_foot_forward():
         if s.foot.fallen:
             break
         cop_max = max(cop_max, s.zmp_true)
-    assert s.foot.fallen
+    assert s.foot.fallen and "tilted" in plant.fall_reason
+    assert engine.FALL_TILT < s.foot.tilt < engine.FALL_TILT + 0.02  # caught as it passed 20°
     assert cop_max == pytest.approx(TOE, abs=2e-3)  # the CoP rode the toe edge as it tipped
 
 
@@ -367,3 +379,92 @@ def test_samples_are_finite_and_noise_is_seeded():
     sa, sb = a.sample(), b.sample()
     assert sa == sb and sa.zmp != sa.zmp_true
     assert all(math.isfinite(x) for x in (*sa.force, *sa.torque, sa.zmp, sa.theta1))
+
+
+def test_a_limb_on_the_floor_is_a_fall_even_with_the_sole_flat():
+    # The same robot with the lower link's capsule reaching below the floor at the ankle.
+    text = robot_mjcf(config()).replace('fromto="0 0 0.1 0 0 1.0"', 'fromto="0 0 -0.05 0 0 1.0"')
+    assert 'fromto="0 0 -0.05' in text
+    plant = MujocoPlant(config(), mjcf=text)
+    s = plant.sample()
+    assert s.foot.fallen and s.foot.tilt < engine.FALL_TILT
+    assert "other than the foot" in plant.fall_reason
+    upright = make().sample()
+    assert not upright.foot.fallen
+
+
+def test_the_zmp_frame_is_the_initial_sole_origin_wherever_the_model_puts_the_foot():
+    text = robot_mjcf(config()).replace('<body name="foot" pos="0 0 0">',
+                                        '<body name="foot" pos="0.3 -0.2 0">')
+    assert 'pos="0.3 -0.2 0"' in text
+    shifted = MujocoPlant(config(), mjcf=text)
+    plain = make()
+    for plant in (shifted, plain):
+        plant.command(0.2, -0.3, plant.time)
+        for _ in range(300):
+            plant.step()
+    a, b = shifted.sample(), plain.sample()
+    assert a.zmp == pytest.approx(b.zmp, abs=1e-9)
+    assert a.foot.slip == pytest.approx(b.foot.slip, abs=1e-9)
+    assert a.force == pytest.approx(b.force, abs=1e-6)
+
+
+@pytest.mark.parametrize("source", ["generated", "urdf"])
+def test_on_a_slippery_floor_the_foot_slides_with_coulomb_friction(tmp_path, source):
+    # Swinging back at 0.5 rad/s² puts the CoP at −D1 · 0.5 = 0.087 m (on the sole) and needs
+    # a traction F_x / F_z = (x_com − p) / z_com ≈ 0.087 / 1.3 = 0.067: above μ = 0.02, far
+    # below μ = 1. (A forward swing would tip the foot over the heel first.)
+    mu = 0.02
+    model = {} if source == "generated" else {"mujoco.model_file": _urdf(tmp_path)}
+    slippery = make(**{"mujoco.friction": mu, **model})
+    grippy = make(**model)
+    ratios = []
+    for plant in (slippery, grippy):
+        plant.command(-0.5, 0.0, plant.time)
+        for _ in range(150):
+            plant.step()
+            if plant is slippery:
+                fx = fz = 0.0
+                wrench = np.zeros(6)
+                for k in range(plant.data.ncon):
+                    mujoco.mj_contactForce(plant.model, plant.data, k, wrench)
+                    frame = plant.data.contact[k].frame.reshape(3, 3)
+                    world = frame.T @ wrench[:3]
+                    fx, fz = fx + world[0], fz + world[2]
+                if fz > 100.0:
+                    ratios.append(abs(fx) / fz)
+    assert slippery.sample().foot.slip > 1e-3
+    assert grippy.sample().foot.slip < 1e-4
+    # Sliding: the traction stays on Coulomb's cone, never outside it.
+    assert max(ratios) <= mu * 1.001
+    assert float(np.median(ratios)) == pytest.approx(mu, rel=0.01)
+
+
+def test_a_sole_on_a_body_welded_to_the_foot_is_the_foot():
+    # The sole box moved into a joint-less child body of the foot, named by the body.
+    text = robot_mjcf(config())
+    start = text.index('      <geom name="sole"')
+    end = text.index("/>", start) + 2
+    sole = text[start:end].replace('name="sole"', 'name="sole_box"')
+    text = text[:start] + '<body name="sole_plate">' + sole + "</body>" + text[end:]
+    welded = MujocoPlant(config(**{"mujoco.sole": "sole_plate"}), mjcf=text)
+    a, b = welded.sample(), make().sample()
+    assert not a.foot.fallen and a.foot.in_contact
+    assert a.zmp == pytest.approx(b.zmp, abs=1e-6)  # another body tree: solver round-off only
+
+
+def test_a_sole_off_the_foot_is_a_parameter_error():
+    with pytest.raises(ParameterError) as info:
+        make(**{"mujoco.sole": "lower_link_geom"})
+    assert info.value.name == "mujoco.sole" and "must be on the foot" in str(info.value)
+
+
+def test_without_commands_the_timeout_damping_brings_the_joints_to_rest():
+    plant = MujocoPlant(PlantConfig.from_parameters(
+        {"engine": "mujoco", "initial_state": [0.0, 0.0, 0.05, -0.08]}))
+    # PlantEngine's stepping drives this engine too: a 1 kHz timer calling advance_to.
+    assert sum(plant.advance_to(k * 1e-3) for k in range(1, 501)) == 500
+    # θ̈ = −4 θ̇ from the start (no command ever came): θ̇ = θ̇0 (1 − 4 h)^n ≈ θ̇0 e^(−4 t).
+    decay = (1.0 - 4.0 * 1e-3) ** 500
+    assert plant.state()[2:] == pytest.approx((0.05 * decay, -0.08 * decay), rel=0.01)
+    assert not plant.sample().commanded
