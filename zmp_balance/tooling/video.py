@@ -13,6 +13,7 @@ before MuJoCo is first imported) or osmesa; :func:`render_frames` raises
 
 from __future__ import annotations
 
+import os
 from collections.abc import Sequence
 from pathlib import Path
 
@@ -50,6 +51,18 @@ def render_frames(mjcf: str, joint_names: Sequence[str], times: np.ndarray,
         import mujoco
     except ImportError as error:
         raise NoRenderingError(f"no MuJoCo ({error})") from None
+    backend = os.environ.get("MUJOCO_GL", "").strip().lower()
+    try:  # what MuJoCo read when it was first imported (it never reads it again)
+        from mujoco.rendering.classic import gl_context
+
+        backend = gl_context._MUJOCO_GL
+    except (ImportError, AttributeError):
+        pass
+    if backend in ("", "glfw", "enable", "enabled", "on", "true", "1") \
+            and not os.environ.get("DISPLAY") and not os.environ.get("WAYLAND_DISPLAY"):
+        # GLFW without a display aborts the whole process: refuse in one line instead.
+        raise NoRenderingError("MuJoCo uses GLFW (MUJOCO_GL unset when it was imported) and "
+                               "there is no display; set MUJOCO_GL=egl before importing it")
     model = mujoco.MjModel.from_xml_string(mjcf)
     model.vis.headlight.ambient[:] = 0.35  # a lit scene whatever lights the model has
     model.vis.headlight.diffuse[:] = 0.6
