@@ -23,6 +23,16 @@ HEIGHT, WIDTH = 120, 160
 RED = (1.0, 0.0, 0.0, 1.0)
 
 
+POSES = [[0.0, 0.0], [0.3, 0.0], [-0.3, 0.0], [0.0, 0.0], [0.0, 0.0]]
+"""Frames 0-2: upright, leaning forward, back; 3-4: upright with the marker at heel, toe."""
+MARKER = ([3.0, 4.0], [-0.05, 0.2], RED)
+
+
+@pytest.fixture(scope="module")
+def frames(tmp_path_factory) -> np.ndarray:
+    return render(tmp_path_factory.mktemp("video"), POSES, [MARKER])
+
+
 def render(tmp_path: Path, poses, markers=()) -> np.ndarray:
     """Frames (one per pose, at t = 0, 1, ...) rendered by a child with MUJOCO_GL=egl."""
     out = tmp_path / "frames.npy"
@@ -59,8 +69,8 @@ def centroid_x(frame: np.ndarray, rows: slice) -> float:
     return float(np.nonzero(mask)[1].mean())
 
 
-def test_a_forward_lean_moves_the_upper_body_to_the_right_of_the_picture(tmp_path):
-    upright, forward, back = render(tmp_path, [[0.0, 0.0], [0.3, 0.0], [-0.3, 0.0]])
+def test_a_forward_lean_moves_the_upper_body_to_the_right_of_the_picture(frames):
+    upright, forward, back = frames[:3]
     top = slice(0, HEIGHT // 3)  # the upper body and m2
     mid = centroid_x(upright, top)
     assert centroid_x(forward, top) > mid + 5
@@ -69,9 +79,8 @@ def test_a_forward_lean_moves_the_upper_body_to_the_right_of_the_picture(tmp_pat
     assert abs((centroid_x(forward, top) - mid) + (centroid_x(back, top) - mid)) < 3
 
 
-def test_the_zmp_marker_follows_its_series(tmp_path):
-    heel, toe = render(tmp_path, [[0.0, 0.0], [0.0, 0.0]],
-                       markers=[([0.0, 1.0], [-0.05, 0.2], RED)])
+def test_the_zmp_marker_follows_its_series(frames):
+    heel, toe = frames[3:5]
 
     def red_x(frame):
         r, g, b = (frame[..., k].astype(int) for k in range(3))
@@ -82,13 +91,12 @@ def test_the_zmp_marker_follows_its_series(tmp_path):
     assert red_x(toe) > red_x(heel) + 5  # 0.25 m further forward: to the right
 
 
-def test_gif_and_mp4_keep_every_frame(tmp_path):
+def test_gif_and_mp4_keep_every_frame(frames, tmp_path):
     from PIL import Image
 
     from zmp_balance.tooling import video
 
-    frames = list(render(tmp_path, [[0.0, 0.0], [0.1, -0.2], [0.2, -0.4]]))
-    path = video.write_video(frames, tmp_path / "robot", fps=10.0)
+    path = video.write_video(list(frames[:3]), tmp_path / "robot", fps=10.0)
     assert path.exists() and path.stat().st_size > 0
     if path.suffix == ".gif":
         with Image.open(path) as gif:
