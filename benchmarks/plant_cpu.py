@@ -27,7 +27,9 @@ Two measurements:
   wake-up per command) instead of by the tick: what the node's Python costs, without the
   middleware's threads.
 
-``--tree NAME=DIR`` (repeatable) runs the nodes of other source trees (e.g. ``git archive
+``--variant NAME:PARAM=VALUE,...`` (repeatable) sets plant parameters per configuration
+(e.g. ``single:executor=single --variant events:executor=events``). ``--tree NAME=DIR``
+(repeatable) runs the nodes of other source trees (e.g. ``git archive
 <commit> | tar -x -C DIR``) interleaved with each other, for before/after figures in one run;
 the default is this checkout alone.
 """
@@ -238,16 +240,21 @@ def spin_cpu(engine: str, rate: float, duration: float, callback: bool = False,
 
 
 def run(engines: list[str], rate: float, duration: float, repeats: int,
-        trees: dict[str, Path], log_root: Path, warmup: float = 2.0, progress=None) -> dict:
-    configurations = [(tree, engine) for tree in trees for engine in engines]
-    names = [f"{tree} {engine}" if len(trees) > 1 else engine for tree, engine in configurations]
+        trees: dict[str, Path], log_root: Path, warmup: float = 2.0, progress=None,
+        variants: dict[str, dict] | None = None) -> dict:
+    variants = variants or {"": {}}
+    configurations = [(tree, engine, variant) for tree in trees for engine in engines
+                      for variant in variants]
+    names = [" ".join(part for part in (tree if len(trees) > 1 else "", engine, variant) if part)
+             for tree, engine, variant in configurations]
     rows = []
     domains = iter(DOMAIN_IDS * (1 + repeats * len(configurations) // len(DOMAIN_IDS)))
     for repeat in range(repeats):
-        for (tree, engine), name in zip(configurations, names, strict=True):
+        for (tree, engine, variant), name in zip(configurations, names, strict=True):
             row = run_once(engine, rate, duration, warmup, next(domains), trees[tree],
-                           log_root / f"r{repeat}_{tree}_{engine}")
-            row.update(repeat=repeat, tree=tree, name=name)
+                           log_root / f"r{repeat}_{tree}_{engine}_{variant or 'default'}",
+                           variants[variant])
+            row.update(repeat=repeat, tree=tree, variant=variant, name=name)
             rows.append(row)
             if progress:
                 progress(row)
@@ -317,6 +324,9 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--repeats", type=int, default=3)
     parser.add_argument("--tree", dest="trees", action="append", type=_tree,
                         metavar="NAME=DIR", help="source tree of the nodes (repeatable)")
+    parser.add_argument("--variant", dest="variants", action="append", metavar="NAME[:K=V,...]",
+                        help="plant parameters of a configuration (repeatable), e.g. "
+                             "'events:executor=events'; default: the config's")
     parser.add_argument("--tick", action="store_true", help="also time the tick in-process")
     parser.add_argument("--spin", action="store_true",
                         help="also the executor thread's CPU in-process")
@@ -336,8 +346,14 @@ def main(argv: list[str] | None = None) -> int:
                   f"controller {r['controller_cpu_percent']:.1f} %, load "
                   f"{r['loadavg'][0]:.2f}", file=sys.stderr, flush=True)
 
+        variants = None
+        if args.variants:
+            variants = {}
+            for text in args.variants:
+                parsed = loop.parse_variant(text)
+                variants[parsed.name] = parsed.parameters
         results.update(run(args.engines, args.rate, args.duration, args.repeats, trees,
-                           args.log_dir, progress=progress))
+                           args.log_dir, progress=progress, variants=variants))
     if args.spin:
         results["spin"] = []
         for _ in range(args.repeats):  # interleaved, as the process runs

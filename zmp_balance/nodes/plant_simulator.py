@@ -173,6 +173,14 @@ def _wrench_slot(part: str, axis: str):
     return set_slot
 
 
+def _elapsed_clock():
+    start = time.perf_counter()
+
+    def now() -> float:
+        return time.perf_counter() - start
+    return now
+
+
 def _pose_slot(part: str, axis: str):
     def set_slot(msg: PoseStamped, value: float) -> None:
         setattr(getattr(msg.pose, part), axis, value)
@@ -216,7 +224,8 @@ class PlantSimulatorNode(Node):
         declare_parameters(self, PLANT, values, READ_ONLY)
         self._values = values
         self._config = config
-        self._now = time.perf_counter
+        # The plant's clock: seconds since start (monotonic), so its messages say "t = 2.5 s".
+        self._now = _elapsed_clock()
         self._throttle = Throttle(2.0)
         self._plant = make_engine(config, self._now(), self._mujoco_warning)
         if self.get_parameter("use_sim_time").value:
