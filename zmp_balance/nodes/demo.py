@@ -331,8 +331,9 @@ def _video(recorder: Recorder, params_file: Path, args, t_step: float) -> None:
         mjcf = (Path(plant.mujoco.model_file).read_text() if plant.mujoco.model_file
                 and plant.mujoco.model_file.lower().endswith((".xml", ".mjcf"))
                 else robot_mjcf(plant))
-    except ImportError as error:
-        print(f"video:     none (no MuJoCo: {error})")
+    except (ImportError, RuntimeError) as error:  # RuntimeError: MuJoCo refused MUJOCO_GL
+        why = str(error).splitlines()[0] if str(error) else repr(error)
+        print(f"video:     none (no MuJoCo: {why})")
         return
     tj, joints = recorder.series["joint_states"].arrays()
     tz, zmp = recorder.series["zmp/measured"].arrays()
