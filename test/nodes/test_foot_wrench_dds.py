@@ -12,7 +12,7 @@ import ros_harness
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PointStamped, WrenchStamped
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
-from std_msgs.msg import Bool
+from std_msgs.msg import Bool, Float64
 
 from zmp_balance.control.wrench import zmp_from_wrench
 
@@ -25,6 +25,10 @@ RATE = 250.0
 WEIGHT = (30.0 + 40.0) * 9.81  # config/zmp_balance.yaml: m1 + m2, g
 LATCHED = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
                      durability=DurabilityPolicy.TRANSIENT_LOCAL)
+
+
+def stamp_s(msg) -> float:
+    return msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec
 
 
 def key(msg) -> tuple[int, int]:
@@ -68,9 +72,12 @@ def test_point_mass_wrench_gives_the_measured_zmp_sample_for_sample(launcher, ob
     moving = [p for p in pairs if abs(p[1]) > 0.01]
     assert moving, "the ZMP must have moved with the step"
     assert max(abs(a - b) for a, b in pairs) < 1e-12  # noise-free: the same ZMP
-    arrival = [t for t, _ in wrenches.items() if t > t0 + 1.0]
-    rate = (len(arrival) - 1) / (arrival[-1] - arrival[0])
-    assert 0.8 * RATE < rate < 1.2 * RATE  # the publish rate (loosely: shared CPU)
+    # At the publish rate: one wrench per zmp/measured sample (the same ticks), and the ticks
+    # near the timer's rate (a starved timer skips some on a busy machine: loosely).
+    assert len(pairs) >= 0.95 * min(wrenches.count, zmp.count)
+    stamps = sorted(stamp_s(m) for _, m in wrenches.items())
+    rate = (len(stamps) - 1) / (stamps[-1] - stamps[0])
+    assert 0.5 * RATE < rate < 1.05 * RATE
 
     assert fallen.wait_for(processes=live)[-1][1].data is False
     values = foot_status(diagnostics.wait_for(processes=live)[-1][1])
@@ -78,3 +85,12 @@ def test_point_mass_wrench_gives_the_measured_zmp_sample_for_sample(launcher, ob
     assert values["engine"] == "point_mass" and values["fallen"] == "false"
     assert values["in_contact"] == "true" and float(values["max_tilt_deg"]) == 0.0
     assert int(values["physics_steps"]) > 2000  # physics at 1 kHz, > 2 s
+    assert observer.node.count_publishers("foot/pose") == 0  # a bolted foot has no pose
+
+    # The point masses have no hip to push: refused with a warning, nothing changes.
+    push = observer.publisher(Float64, "push/hip")
+    observer.wait_for_subscribers("push/hip", processes=live)
+    push.publish(Float64(data=10.0))
+    observer.wait_for(lambda: "has no hip to push" in plant.stderr, processes=live,
+                      what="the refusal")
+    assert foot_status(diagnostics.wait_for(processes=live)[-1][1])["pushes"] == "0"
