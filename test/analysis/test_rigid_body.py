@@ -13,7 +13,7 @@ from zmp_balance.analysis.rigid_body import (
     Push,
     closed_loop,
     controller_design,
-    largest_hip_push,
+    largest_push,
     mujoco_factory,
     recovered,
 )
@@ -74,7 +74,8 @@ def test_a_moderate_hip_push_is_recovered_and_a_large_one_falls():
     assert gentle.theta[:, 0].max() > 0.02  # it did lean forward, and came back
     hard = closed_loop(mujoco_plant(), DESIGN, STAND, 4.0, pushes=[Push(0.5, hip=80.0)])
     assert hard.fell and not recovered(hard)
-    assert hard.t[-1] < 4.0  # the run stops at the fall
+    assert hard.fallen.sum() == 1 and hard.fallen[-1]  # the run stops at the fall
+    assert hard.t[-1] < 2.0
 
 
 class _Threshold(PlantEngine):
@@ -98,15 +99,16 @@ class _Threshold(PlantEngine):
             raise PlantDivergedError("fake blow-up")
 
     def sample(self) -> PlantSample:
-        return PlantSample(0.0, 0.0, 0.0, 0.0, 0.0, 0.0, False, True,
+        # The sensor's ZMP (noisy, 0.01) differs from the true one (0.0).
+        return PlantSample(0.0, 0.0, 0.0, 0.0, 0.01, 0.0, False, True,
                            foot=FootState(fallen=self.down))
 
 
 def test_the_bisection_finds_the_largest_recovered_push_to_the_tolerance():
-    found = largest_hip_push(lambda: _Threshold(7.3), DESIGN, settle=0.6, high=50.0,
+    found = largest_push(lambda: _Threshold(7.3), DESIGN, settle=0.6, high=50.0,
                              tolerance=0.1)
     assert 7.2 <= found <= 7.3
-    assert largest_hip_push(lambda: _Threshold(99.0), DESIGN, settle=0.6, high=50.0) == 50.0
+    assert largest_push(lambda: _Threshold(99.0), DESIGN, settle=0.6, high=50.0) == 50.0
 
 
 def test_a_blow_up_ends_the_run_with_its_message():
@@ -114,12 +116,35 @@ def test_a_blow_up_ends_the_run_with_its_message():
     assert run.diverged == "fake blow-up" and run.fell and len(run.t) == 1
 
 
+def test_the_run_logs_the_true_zmp_and_the_controller_acts_on_the_measured_one():
+    run = closed_loop(_Threshold(99.0), DESIGN, STAND, 0.1)
+    assert np.all(run.p == 0.0)
+    # z = ∫(p_ref − p_measured) dt = −0.01 t drives u through K's z column.
+    controller_z = -0.01 * run.t
+    k = DESIGN.K
+    assert run.u[:, 0] == pytest.approx(-k[0, 4] * controller_z, rel=1e-9, abs=1e-12)
+
+
 def test_the_largest_mujoco_push_is_recovered_and_a_little_more_is_not():
     tolerance = 4.0
-    found = largest_hip_push(mujoco_plant, DESIGN, -1.0, settle=3.0, high=40.0,
+    found = largest_push(mujoco_plant, DESIGN, -1.0, settle=3.0, high=40.0,
                              tolerance=tolerance)
     assert found > 0.0
     for impulse, expected in ((found, True), (found + tolerance, False)):
         run = closed_loop(mujoco_plant(), DESIGN, STAND, 3.5,
                           pushes=[Push(0.5, hip=-impulse)])
         assert recovered(run) is expected
+
+
+def test_an_ankle_push_past_the_toe_tips_the_free_foot_but_not_the_bolted_one():
+    # 0.3 rad/s on θ̇1: the point masses' ZMP swings to ~0.47 m, past the toe (0.2 m); the
+    # bolted-down point-mass foot does not care, the free MuJoCo foot tips. (The default
+    # push.impulse, 0.2 rad/s, is right at the free foot's limit: docs/mujoco.md.)
+    impulse = (0.3, 0.0)
+    bolted = closed_loop(PlantSimulator(PlantConfig.from_parameters({})), DESIGN, STAND, 4.5,
+                         pushes=[Push(0.5, joints=impulse)])
+    assert recovered(bolted) and bolted.p.max() > 0.4
+    free = closed_loop(mujoco_plant(), DESIGN, STAND, 4.5, pushes=[Push(0.5, joints=impulse)])
+    assert free.fell and free.p.max() == pytest.approx(0.2, abs=2e-3)  # the CoP at the toe
+    half = closed_loop(mujoco_plant(), DESIGN, STAND, 4.5, pushes=[Push(0.5, joints=(0.1, 0.0))])
+    assert recovered(half) and half.p.max() < 0.2
