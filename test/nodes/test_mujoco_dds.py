@@ -173,11 +173,12 @@ def test_a_hip_push_is_recovered_and_a_harder_one_tips_the_foot_and_is_reported(
     assert tilt_deg(topics["pose"].latest()) > 5.0  # and foot/pose showed it tipping
     assert "has fallen" in plant.stderr + plant.stdout
     # No longer simulated: joint_states stop, so the controller's watchdog goes to safe mode.
-    fell = stamp(states.latest())
-    assert fell > shoved
     topics["control"].wait_for(lambda items: diagnostic_values(items[-1][1]).get("watchdog")
                                 == "safe", processes=live, what="the controller in safe mode")
-    assert not [m for _, m in states.items() if stamp(m) > fell]
+    count = states.count
+    time.sleep(0.5)
+    assert states.count == count, "joint_states must stop once fallen"
+    assert shoved < stamp(states.latest()) < shoved + 5.0  # the last one: just before the fall
     assert all_finite(states, zmp, topics["wrenches"])
 
 
