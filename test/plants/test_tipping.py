@@ -60,7 +60,7 @@ def test_inside_the_foot_it_is_the_bolted_engine_step_for_step():
         assert -0.05 < bolted.zmp() < 0.2
         assert (tipping.theta1, tipping.theta2, tipping.dtheta1, tipping.dtheta2) == (
             bolted.theta1, bolted.theta2, bolted.dtheta1, bolted.dtheta2)
-        assert tipping.zmp() == bolted.zmp()
+        assert tipping.zmp() == pytest.approx(bolted.zmp(), rel=1e-12, abs=1e-15)  # two formulas
     assert tipping.tips == 0 and tipping.phi == 0.0
 
 

@@ -169,8 +169,9 @@ class TippingPlant(PlantSimulator):
 
     # -- outputs --------------------------------------------------------------------------
 
-    def zmp(self) -> float:
-        """The ZMP [m]: the edge while the foot rotates, else the flat foot's."""
+    def zmp(self, wrench: tuple[float, float, float] | None = None) -> float:
+        """The ZMP [m]: the edge while the foot rotates, else the flat foot's (``wrench``, the
+        point-mass engine's hint, is not needed here)."""
         if self.pivot is not None:
             return self.pivot
         return self.flat_zmp(self.a1, self.a2)
@@ -180,8 +181,11 @@ class TippingPlant(PlantSimulator):
 
     def sample(self) -> PlantSample:
         base = super().sample()
+        torque = base.torque
+        if self.pivot is not None:  # the floor pushes at the edge: its moment gives that CoP
+            torque = (0.0, -self.pivot * base.force[2], 0.0)
         return PlantSample(
             theta1=base.theta1, theta2=base.theta2, dtheta1=base.dtheta1, dtheta2=base.dtheta2,
             zmp=base.zmp, zmp_true=base.zmp_true,
             at_support_edge=base.at_support_edge or self.pivot is not None,
-            commanded=base.commanded, force=base.force, torque=base.torque, foot=self.foot())
+            commanded=base.commanded, force=base.force, torque=torque, foot=self.foot())
