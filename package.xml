@@ -24,13 +24,18 @@
   <exec_depend>python3-scipy</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
   <exec_depend>python3-matplotlib</exec_depend>
-  <!-- The demo's video (GIF; MP4 with imageio-ffmpeg). MuJoCo (engine: mujoco, the video)
-       and imageio come from pip: requirements.txt. -->
-  <exec_depend>python3-pil</exec_depend>
+  <exec_depend>python3-sympy</exec_depend>
+  <exec_depend>python3-pil</exec_depend>  <!-- the demo's video (GIF) -->
+  <exec_depend>ament_index_python</exec_depend>
+  <!-- pip only (no rosdep key): slycot, mcap, mujoco, daqp, imageio, imageio-ffmpeg:
+       pip install -r requirements-extras.txt -->
   <exec_depend>launch</exec_depend>
   <exec_depend>launch_ros</exec_depend>
 
   <test_depend>python3-pytest</test_depend>
+  <test_depend>python3-hypothesis</test_depend>
+  <test_depend>python3-psutil</test_depend>
+  <!-- pip only for the tests: python-control (pip install control) -->
 
   <export>
     <build_type>ament_python</build_type>

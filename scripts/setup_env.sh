@@ -20,7 +20,7 @@ if [ -z "$python" ]; then
   exit 1
 fi
 
-want=$(cat "$root/requirements.txt" "$root/requirements-dev.txt" "$root/setup.py" | sha256sum | cut -d' ' -f1)
+want=$(cat "$root"/requirements*.txt "$root/setup.py" | sha256sum | cut -d' ' -f1)
 stamp="$venv/.zmp_balance-requirements"
 if [ ! -x "$venv/bin/python" ] || [ "$(cat "$stamp" 2>/dev/null)" != "$want" ]; then
   echo "setup_env: creating $venv (about 30 s, 600 MB)" >&2

@@ -115,3 +115,33 @@ def test_package_xml_matches_setup_py():
     cfg = (REPO / "setup.cfg").read_text()
     assert "script_dir=$base/lib/zmp_balance" in cfg
     assert "install_scripts=$base/lib/zmp_balance" in cfg
+
+
+ROSDEP_KEYS = {"numpy": "python3-numpy", "scipy": "python3-scipy", "yaml": "python3-yaml",
+               "matplotlib": "python3-matplotlib", "sympy": "python3-sympy", "PIL": "python3-pil"}
+"""Python module -> rosdep key, for the modules rosdep installs on a ROS 2 machine."""
+PIP_NAMES = {"imageio_ffmpeg": "imageio-ffmpeg"}
+
+
+def test_every_runtime_import_is_declared_for_rosdep_or_pip():
+    """A ROS user runs `rosdep install` and `pip install -r requirements-extras.txt`: every
+    third-party module the package imports must come from one of the two."""
+    import sys
+
+    imported: set[str] = set()
+    for path in (REPO / "zmp_balance").rglob("*.py"):
+        for node in ast.walk(ast.parse(path.read_text())):
+            if isinstance(node, ast.Import):
+                imported |= {alias.name.split(".")[0] for alias in node.names}
+            elif isinstance(node, ast.ImportFrom) and node.level == 0 and node.module:
+                imported.add(node.module.split(".")[0])
+    third_party = {m for m in imported if m not in sys.stdlib_module_names and m != "zmp_balance"}
+    root = ET.parse(REPO / "package.xml").getroot()
+    exec_depends = {e.text for e in root.findall("exec_depend")}
+    extras = {line.split("==")[0].strip().lower()
+              for line in (REPO / "requirements-extras.txt").read_text().splitlines()
+              if line.strip() and not line.startswith("#")}
+    missing = sorted(m for m in third_party
+                     if ROSDEP_KEYS.get(m, m) not in exec_depends
+                     and PIP_NAMES.get(m, m).lower() not in extras)
+    assert not missing, f"declare in package.xml or requirements-extras.txt: {missing}"
