@@ -42,7 +42,27 @@ PLANT_UPSTREAM = ("-r", "joint_states:=upstream/joint_states",
 
 
 class NetnsUnavailableError(RuntimeError):
-    pass
+    """What this machine lacks for the namespace tests, in one line that says how to get it."""
+
+
+_HOW_TO_GET = {
+    "ip": "iproute2",
+    "iptables": "iptables",
+}
+
+
+def missing_requirement(*, loss: bool = False) -> str | None:
+    """None when this process can build the namespaces (and, with ``loss``, drop packets);
+    else one line naming what is missing and how to get it."""
+    if os.geteuid() != 0:
+        return ("network namespaces need root: run `sudo bash scripts/test.sh` (CI runs as "
+                "root)")
+    for tool in ("ip", "iptables") if loss else ("ip",):
+        if shutil.which(tool) is None:
+            package = _HOW_TO_GET[tool]
+            return (f"'{tool}' is not installed: `apt-get install {package}` (scripts/test.sh "
+                    f"installs it when run as root)")
+    return None
 
 
 def _ip(*args: str, check: bool = True) -> subprocess.CompletedProcess:
@@ -76,10 +96,9 @@ class NetnsPair:
 
     @classmethod
     def create(cls, prefix: str | None = None) -> NetnsPair:
-        if os.geteuid() != 0:
-            raise NetnsUnavailableError("network namespace tests need root (CI runs as root)")
-        if shutil.which("ip") is None:
-            raise NetnsUnavailableError("'ip' (iproute2) is not installed")
+        missing = missing_requirement()
+        if missing is not None:
+            raise NetnsUnavailableError(missing)
         pid = os.getpid()
         pair = cls(prefix or f"zmpb_{pid}", f"zb{pid % 10**7}")
         pair.destroy()  # leftovers of a crashed run with the same pid
@@ -114,8 +133,9 @@ class NetnsPair:
 
     def set_loss(self, probability: float) -> None:
         """Drop each packet arriving on either veth with ``probability`` (0 removes it)."""
-        if probability > 0.0 and shutil.which("iptables") is None:
-            raise NetnsUnavailableError("iptables is not installed (.ci/run installs it)")
+        missing = missing_requirement(loss=probability > 0.0)
+        if missing is not None:
+            raise NetnsUnavailableError(missing)
         self._rx_baseline = self._rx_packets()
         for ns, dev in ((self.a, self.veth_a), (self.b, self.veth_b)):
             if shutil.which("iptables") is not None:

@@ -1,16 +1,27 @@
 """Plant and controller in two network namespaces joined by a veth pair (see
 test/reliability/reliability_netns.py): the loop stays stable with message delay and loss on
-the link, and
-a partition (veth down) gives safe mode on the controller and the command timeout on the plant,
-then recovery. Needs root and iproute2 (+ iptables for loss): without them these tests FAIL,
-they never skip (CI runs as root). ROS_DOMAIN_ID 54 inside the namespaces only."""
+the link, and a partition (veth down) gives safe mode on the controller and the command timeout
+on the plant, then recovery.
+
+They need root and iproute2 (+ iptables for loss); scripts/test.sh installs the tools when it
+runs as root. Where something is missing they are skipped with a reason that names it and how
+to get it, except under CI=true (as .ci/run is run), where that is a failure: CI must prove
+they ran. ROS_DOMAIN_ID 54 inside the namespaces only."""
 
 from __future__ import annotations
 
 import math
+import os
+from typing import NoReturn
 
 import pytest
-from reliability_netns import NetnsPair, NetnsUnavailableError, run_loop, tracking_error
+from reliability_netns import (
+    NetnsPair,
+    NetnsUnavailableError,
+    missing_requirement,
+    run_loop,
+    tracking_error,
+)
 from reliability_support import LIMITS, count_lines
 
 pytestmark = [pytest.mark.netns, pytest.mark.dds, pytest.mark.slow]
@@ -19,16 +30,38 @@ DOMAIN = 54
 STEP = 0.1
 
 
+def _unavailable(reason: str) -> NoReturn:
+    """Skip, but fail under CI=true: there a skipped namespace test would hide that it never
+    ran."""
+    if os.environ.get("CI", "").lower() == "true":
+        pytest.fail(f"CI=true and this test must run there, but {reason}", pytrace=False)
+    pytest.skip(reason)
+
+
 @pytest.fixture(scope="module")
 def pair():
+    missing = missing_requirement()
+    if missing is not None:
+        _unavailable(missing)
     try:
         namespaces = NetnsPair.create()
-    except NetnsUnavailableError as error:
-        pytest.fail(f"network namespaces unavailable: {error}")
+    except NetnsUnavailableError as error:  # e.g. a container that forbids namespaces
+        reason = f"network namespaces unavailable: {error}"
+    else:
+        reason = None
+    if reason is not None:
+        _unavailable(reason)
     try:
         yield namespaces
     finally:
         namespaces.destroy()
+
+
+@pytest.fixture
+def iptables() -> None:
+    missing = missing_requirement(loss=True)
+    if missing is not None:
+        _unavailable(missing)
 
 
 def _commands_safe(record: dict) -> int:
@@ -44,7 +77,7 @@ def _clean_exits(run) -> None:
             process.node, process.process.returncode, process.stderr[-800:])
 
 
-def test_the_loop_tracks_a_step_across_a_delayed_lossy_link(pair, tmp_path):
+def test_the_loop_tracks_a_step_across_a_delayed_lossy_link(iptables, pair, tmp_path):
     delay, loss = 0.005, 0.2  # each way; the sweep in docs/safety.md goes further
     duration = 9.0
     run = run_loop(pair, tmp_path, DOMAIN, duration=duration, reference=STEP, delay=delay,
