@@ -19,7 +19,9 @@ Run as a script for the delay/loss sweep reported in docs/safety.md:
 from __future__ import annotations
 
 import argparse
+import itertools
 import json
+import math
 import os
 import shutil
 import subprocess
@@ -196,21 +198,36 @@ class NetnsPair:
 # -- one run of the loop across the namespaces --------------------------------------------------
 
 
+PLANT_FOLLOWING = "joint_acceleration_command arriving: following it"
+"""The plant simulator's log line when commands start reaching it."""
+
+
 @dataclass
 class LoopRun:
     record: dict
     relay_stats: dict | None
     loss: dict[str, tuple[int, int]]
     processes: list[NodeProcess]
+    came_up: dict[str, float]
+    """s from the probe's start until it saw commands and ZMP (``loop_seen``), until the plant
+    followed the commands (``plant_following``), until the reference went out (``step``)."""
 
 
 def run_loop(pair: NetnsPair, log_dir: Path, domain_id: int, *, duration: float,
              reference: float, delay: float = 0.0, loss: float = 0.0, rate_hz: float = 250.0,
              partition: tuple[float, float] | None = None) -> LoopRun:
-    """Plant (+ relay) in namespace a, controller and probe in b. Once the loop is live the
-    probe publishes ``reference`` and records for ``duration`` s. ``partition`` = (start,
-    length) s after the reference: the veth goes down for that long. Every process is stopped
-    before returning; times in the record are s since the probe started."""
+    """Plant (+ relay) in namespace a, controller and probe in b. Once the loop is closed
+    (the probe sees commands and ZMP samples, and the plant logs that it follows the
+    commands) the probe publishes ``reference`` and records for ``duration`` s.
+    ``partition`` = (start, length) s after the reference: the veth goes down for that long.
+    Every process is stopped before returning; times in the record are s since the probe
+    started.
+
+    Why wait for the plant: under packet loss each pair of endpoints matches on its own, seconds
+    apart. The controller goes active once its inputs arrive; if the step went out before the
+    relay's command subscription had matched, the controller integrated the error against a
+    plant that did not move, and the first command to get through was at its limit (ZMP
+    −0.43 m, off the heel)."""
     log_dir.mkdir(parents=True, exist_ok=True)
     plant_params = log_dir / "plant.yaml"
     plant_params.write_text(f"/**/plant_simulator:\n  ros__parameters:\n"
@@ -220,6 +237,7 @@ def run_loop(pair: NetnsPair, log_dir: Path, domain_id: int, *, duration: float,
                            f"    control_rate_hz: {rate_hz}\n    diagnostics_rate_hz: 10.0\n")
     out = log_dir / "probe.json"
     processes: list[NodeProcess] = []
+    came_up: dict[str, float] = {}
     pair.set_loss(loss)
     try:
         plant_args = ["--params-file", str(CONFIG), "--params-file", str(plant_params)]
@@ -233,13 +251,23 @@ def run_loop(pair: NetnsPair, log_dir: Path, domain_id: int, *, duration: float,
         processes.append(pair.start(pair.b, "controller", "zmp_balance.nodes.controller",
                                     ["--params-file", str(CONFIG), "--params-file",
                                      str(ctrl_params)], domain_id, log_dir))
+        go = Path(str(out) + ".go")
         probe = pair.start(pair.b, "probe", str(HERE / "reliability_probe.py"), [], domain_id,
                            log_dir, ("--out", str(out), "--duration", f"{duration}",
-                                     "--reference", f"{reference}"))
+                                     "--reference", f"{reference}", "--go", str(go)))
         processes.append(probe)
-        ready = Path(str(out) + ".ready")
-        _wait_for_file(ready, processes, timeout=60.0)
-        began = time.monotonic()  # ~ when the reference went out
+        probe_started = time.monotonic()
+        plant = next(p for p in processes if p.node == "plant_simulator")
+        _wait_until(lambda: Path(str(out) + ".ready").exists(), processes, 60.0,
+                    "the probe saw no commands and ZMP samples")
+        came_up["loop_seen"] = time.monotonic() - probe_started
+        _wait_until(lambda: PLANT_FOLLOWING in plant.stderr, processes, 60.0,
+                    "no command reached the plant")
+        came_up["plant_following"] = time.monotonic() - probe_started
+        _sleep_until(time.monotonic() + SETTLE, processes)
+        go.write_text("go\n")
+        began = time.monotonic()  # ~ when the reference went out (the probe polls at 10 Hz)
+        came_up["step"] = began - probe_started
         if partition is not None:
             start, length = partition
             _sleep_until(began + start, processes)
@@ -260,14 +288,18 @@ def run_loop(pair: NetnsPair, log_dir: Path, domain_id: int, *, duration: float,
         counters = pair.loss_counters() if loss > 0.0 else {}
         pair.set_loss(0.0)
     record = json.loads(out.read_text()) if out.is_file() else {}
-    return LoopRun(record, stats, counters, processes)
+    return LoopRun(record, stats, counters, processes, came_up)
 
 
-def _wait_for_file(path: Path, processes: list[NodeProcess], timeout: float) -> None:
+SETTLE = 0.5
+"""s between the plant following the commands and the step: the loop runs closed first."""
+
+
+def _wait_until(condition, processes: list[NodeProcess], timeout: float, what: str) -> None:
     deadline = time.monotonic() + timeout
-    while not path.exists():
+    while not condition():
         if time.monotonic() > deadline:
-            raise RuntimeError(f"the loop did not come up within {timeout:g} s")
+            raise RuntimeError(f"the loop did not come up within {timeout:g} s: {what}")
         _sleep_until(time.monotonic() + 0.05, processes)
 
 
@@ -291,39 +323,103 @@ def tracking_error(record: dict, reference: float, start: float, end: float) -> 
     return max(abs(x - reference) for x in window)
 
 
-def _sweep(chosen: str | None = None) -> int:
+SUPPORT_INTERVAL = (-0.05, 0.2)
+"""support_interval of config/zmp_balance.yaml [m]: a ZMP outside it means the foot tips."""
+
+DEFAULT_CASES = "0:0,0.02:0,0.06:0,0.07:0,0.1:0,0:0.4,0:0.55,0:0.7,0.02:0.2,0.02:0.4,0.06:0.4"
+
+
+def excursion(record: dict, reference: float, start: float, end: float,
+              support: tuple[float, float] = SUPPORT_INTERVAL) -> dict:
+    """Between ``start`` and ``end`` s after the reference went out: the largest |ZMP −
+    reference| (m; at least the step itself), the ZMP's range (m) and the time it spent
+    outside ``support`` (s; each sample stands for the time to the next one). Infinite (no
+    range) with fewer than 20 samples: nothing can be said."""
+    sent = record.get("reference_sent")
+    samples = [(t, x) for t, x in record.get("zmp", []) if sent is not None
+               and sent + start <= t <= sent + end]
+    if len(samples) < 20:
+        return {"samples": len(samples), "max_error_m": math.inf, "zmp_range_m": None,
+                "outside_support_s": math.inf}
+    outside = sum(t1 - t0 for (t0, x), (t1, _) in itertools.pairwise(samples)
+                  if not support[0] <= x <= support[1])
+    xs = [x for _, x in samples]
+    return {"samples": len(samples),
+            "max_error_m": max(abs(x - reference) for x in xs),
+            "zmp_range_m": (min(xs), max(xs)),
+            "outside_support_s": outside}
+
+
+def _percentile(values: list[float], q: float) -> float | None:
+    if not values:
+        return None
+    ordered = sorted(values)
+    return ordered[min(len(ordered) - 1, int(q * len(ordered)))]
+
+
+def sweep_row(run: LoopRun, delay: float, loss: float, reference: float) -> dict:
+    """One line of the sweep: what the link did and what the loop did across it."""
+    settled = tracking_error(run.record, reference, 6.0, 7.0)
+    path = excursion(run.record, reference, 0.0, 7.0)
+    sent = run.record.get("reference_sent", math.inf)
+    ages = [age for t, age in run.record.get("command_age", []) if t >= sent]
+    diagnostics = run.record.get("diagnostics", [])
+    last = diagnostics[-1][1] if diagnostics else {}
+    modes = [v.get("watchdog") for t, v in diagnostics if t >= sent]
+    return {
+        "delay_each_way_ms": delay * 1e3, "loss": loss,
+        "measured_loss": {side: round(d / rx, 3) if rx else None
+                          for side, (rx, d) in run.loss.items()},
+        "relay_delay_mean_ms": ({k: round(v["delay_mean_ms"] or 0.0, 2)
+                                 for k, v in run.relay_stats.items()}
+                                if run.relay_stats else None),
+        "came_up_s": {k: round(v, 2) for k, v in run.came_up.items()},
+        "command_age_ms": {"median": _ms(_percentile(ages, 0.5)),
+                           "p99": _ms(_percentile(ages, 0.99)),
+                           "max": _ms(max(ages) if ages else None)},
+        "zmp_samples": path["samples"],
+        "error_6_to_7s_m": round(settled, 5),
+        "max_error_m": round(path["max_error_m"], 4),
+        "zmp_range_m": ([round(x, 4) for x in path["zmp_range_m"]]
+                        if path["zmp_range_m"] else None),
+        "outside_support_s": round(path["outside_support_s"], 3),
+        "safe_mode_entries": int(last.get("safe_mode_entries", -1)),
+        "not_active_diagnostics": sum(m != "active" for m in modes),
+        "tracked": bool(settled < 0.05 * reference and path["outside_support_s"] == 0.0),
+    }
+
+
+def _ms(seconds: float | None) -> float | None:
+    return None if seconds is None else round(seconds * 1e3, 1)
+
+
+def _sweep(chosen: str, log_dir: Path | None, repeat: int) -> int:
     reference = 0.1
-    cases = [tuple(float(x) for x in case.split(":")) for case in chosen.split(",")] \
-        if chosen else [(0.0, 0.0), (0.02, 0.0), (0.06, 0.0), (0.1, 0.0), (0.15, 0.0), (0.2, 0.0),
-             (0.3, 0.0), (0.0, 0.4), (0.0, 0.7), (0.0, 0.9), (0.0, 0.95), (0.02, 0.5),
-             (0.1, 0.5)]
+    cases = [tuple(float(x) for x in case.split(":")) for case in chosen.split(",")]
     with NetnsPair.create() as pair, tempfile.TemporaryDirectory() as tmp:
-        for k, (delay, loss) in enumerate(cases):
-            try:
-                run = run_loop(pair, Path(tmp) / f"{k:02d}", 69, duration=9.0,
-                               reference=reference, delay=delay, loss=loss)
-            except RuntimeError as error:  # e.g. discovery never completed over the link
-                print(json.dumps({"delay_each_way_ms": delay * 1e3, "loss": loss,
-                                  "tracked": False, "error": str(error)}), flush=True)
-                continue
-            error = tracking_error(run.record, reference, 6.0, 7.0)
-            peak = tracking_error(run.record, reference, 0.0, 7.0)
-            measured_loss = {side: round(d / rx, 3) if rx else None
-                             for side, (rx, d) in run.loss.items()}
-            delays = ({k: round(v["delay_mean_ms"] or 0.0, 2) for k, v in run.relay_stats.items()}
-                      if run.relay_stats else None)
-            print(json.dumps({"delay_each_way_ms": delay * 1e3, "loss": loss,
-                              "zmp_samples": len(run.record.get("zmp", [])),
-                              "measured_loss": measured_loss, "relay_delay_mean_ms": delays,
-                              "error_6_to_7s_m": round(error, 5), "max_error_m": round(peak, 4),
-                              "tracked": error < 0.05 * reference}), flush=True)
+        base = log_dir or Path(tmp)
+        k = 0
+        for delay, loss in cases:
+            for _ in range(repeat):
+                k += 1
+                try:
+                    run = run_loop(pair, base / f"{k:02d}", 69, duration=9.0,
+                                   reference=reference, delay=delay, loss=loss)
+                except RuntimeError as error:  # e.g. discovery never completed over the link
+                    print(json.dumps({"delay_each_way_ms": delay * 1e3, "loss": loss,
+                                      "tracked": False, "error": str(error)}), flush=True)
+                    continue
+                print(json.dumps(sweep_row(run, delay, loss, reference)), flush=True)
     return 0
 
 
 if __name__ == "__main__":
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--sweep", action="store_true")
-    parser.add_argument("--cases", help="delay_s:loss,... (default: the documented sweep)")
+    parser.add_argument("--cases", default=DEFAULT_CASES,
+                        help="delay_s:loss,... each way (default: the documented sweep)")
+    parser.add_argument("--repeat", type=int, default=1, help="runs per case")
+    parser.add_argument("--log-dir", type=Path, help="keep each run's logs and probe.json")
     arguments = parser.parse_args()
     if arguments.sweep:
-        raise SystemExit(_sweep(arguments.cases))
+        raise SystemExit(_sweep(arguments.cases, arguments.log_dir, arguments.repeat))

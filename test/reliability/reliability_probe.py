@@ -3,16 +3,25 @@ join them): run it with ``ip netns exec``. It publishes a ZMP reference, records
 diagnostics and the measured ZMP with arrival times, and writes them as one JSON document.
 
     python test/reliability/reliability_probe.py --out FILE --duration S [--reference X] \
-        --ros-args ...
+        [--go FILE] --ros-args ...
 
-It starts publishing the reference once commands arrive (the loop is live), writes FILE.ready
-then, and records for ``--duration`` seconds from that moment.
+It writes FILE.ready once it sees both ends of the loop: commands from the controller and
+measured ZMP samples from the plant side (its own ZMP subscription has matched across the
+link: under packet loss that can take seconds longer than the controller's). With ``--go`` it
+then waits until that file exists (the caller creates it once the plant follows the commands:
+a step sent before then winds the controller's integrators up against a plant that does not
+move). Then it publishes the reference and records for ``--duration`` seconds from that moment.
+
+Each command's ``layout.dim[0].label`` (``joints@<sec>.<nanosec>``, the stamp of the joint
+state it was computed from) gives ``command_age``: its arrival wall time minus that stamp, the
+sensor-to-command latency of the loop (plant and probe share the host's clock).
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import os
 import sys
 import time
 
@@ -30,18 +39,31 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--out", required=True)
     parser.add_argument("--duration", type=float, required=True)
     parser.add_argument("--reference", type=float, default=None)
+    parser.add_argument("--go", default=None, help="publish the reference once this file exists")
     options = parser.parse_args(argv[:len(argv) - len(ros_args)])
     rclpy.init(args=[sys.argv[0], *ros_args])
     node = rclpy.create_node("probe")
-    record: dict[str, list] = {"commands": [], "diagnostics": [], "zmp": []}
+    record: dict = {"commands": [], "command_age": [], "diagnostics": [], "zmp": []}
     start = time.monotonic()
+    record["wall_start"] = time.time()  # to place the other processes' log lines
 
     def stamp() -> float:
         return time.monotonic() - start
 
+    def on_command(msg: Float64MultiArray) -> None:
+        now = stamp()
+        record["commands"].append([now, *msg.data])
+        label = msg.layout.dim[0].label if msg.layout.dim else ""
+        if label.startswith("joints@"):
+            sec, _, nanosec = label[len("joints@"):].partition(".")
+            try:
+                age = time.time() - (int(sec) + int(nanosec) * 1e-9)
+            except ValueError:
+                return
+            record["command_age"].append([now, age])
+
     qos = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
-    node.create_subscription(Float64MultiArray, "joint_acceleration_command",
-                             lambda m: record["commands"].append([stamp(), *m.data]), qos)
+    node.create_subscription(Float64MultiArray, "joint_acceleration_command", on_command, qos)
     # Best effort for the ZMP (as the controller takes it): under loss a reliable reader gets
     # repaired samples late, and their arrival times would misplace the response in time.
     node.create_subscription(PointStamped, "zmp/measured",
@@ -55,19 +77,26 @@ def main(argv: list[str] | None = None) -> int:
     reference = node.create_publisher(PointStamped, "zmp/reference", 10)
 
     def publish_reference() -> None:
-        if options.reference is not None and record["commands"]:
+        if "loop_seen" not in record:
+            if not (record["commands"] and len(record["zmp"]) >= 10):
+                return
+            record["loop_seen"] = stamp()
+            with open(options.out + ".ready", "w") as ready:
+                ready.write(f"{record['loop_seen']}\n")
+        if options.go is not None and not os.path.exists(options.go):
+            return
+        if options.reference is not None:
             msg = PointStamped()
             msg.header.frame_id = "base_footprint"
             msg.point.x = options.reference
             reference.publish(msg)
-            if "reference_sent" not in record:
-                record["reference_sent"] = stamp()
-                with open(options.out + ".ready", "w") as ready:
-                    ready.write(f"{record['reference_sent']}\n")
+        if "reference_sent" not in record:
+            record["reference_sent"] = stamp()
 
     node.create_timer(0.1, publish_reference)  # repeated: survives loss and late matching
     try:
-        while stamp() < record.get("reference_sent", stamp()) + options.duration:
+        while "reference_sent" not in record or stamp() < record["reference_sent"] + \
+                options.duration:
             rclpy.spin_once(node, timeout_sec=0.05)
     except KeyboardInterrupt:
         pass

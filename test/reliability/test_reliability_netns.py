@@ -16,8 +16,11 @@ from typing import NoReturn
 
 import pytest
 from reliability_netns import (
+    PLANT_FOLLOWING,
+    SUPPORT_INTERVAL,
     NetnsPair,
     NetnsUnavailableError,
+    excursion,
     missing_requirement,
     run_loop,
     tracking_error,
@@ -89,6 +92,13 @@ def test_the_loop_tracks_a_step_across_a_delayed_lossy_link(iptables, pair, tmp_
         assert 1e3 * delay <= stats["delay_mean_ms"] <= 1e3 * delay + 3.0, (lane, stats)
     for side, (received, dropped) in run.loss.items():
         assert received > 1000 and 0.12 <= dropped / received <= 0.28, (side, received, dropped)
+    # The step went out only once the plant followed the commands (run_loop): the loop was
+    # closed, so the ZMP never leaves the foot on the way (it did, to −0.43 m, when the step
+    # could go out before the command path had matched across the lossy link).
+    path = excursion(run.record, STEP, 0.0, duration - 0.5)
+    low, high = SUPPORT_INTERVAL
+    assert path["outside_support_s"] == 0.0 and low <= path["zmp_range_m"][0] \
+        and path["zmp_range_m"][1] <= high, path
     error = tracking_error(run.record, STEP, duration - 1.5, duration - 0.5)  # settled
     assert error < 0.05 * STEP, f"ZMP error {error:.4g} m with {delay * 1e3:g} ms, {loss:.0%}"
 
@@ -114,6 +124,6 @@ def test_a_partition_gives_safe_mode_then_recovery(pair, tmp_path):
     assert int(after[-1]["safe_mode_entries"]) >= 1 and int(after[-1]["resumes"]) >= 1
     plant = next(p for p in run.processes if p.node == "plant_simulator")
     assert count_lines(plant.stderr, "no joint_acceleration_command for 0.2 s") >= 1
-    assert count_lines(plant.stderr, "joint_acceleration_command arriving: following it") >= 2
+    assert count_lines(plant.stderr, PLANT_FOLLOWING) >= 2
     error = tracking_error(run.record, STEP, duration - 1.5, duration - 0.5)
     assert error < 0.05 * STEP, f"ZMP error {error:.4g} m after the partition healed"
