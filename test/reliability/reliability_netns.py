@@ -266,7 +266,11 @@ def run_loop(pair: NetnsPair, log_dir: Path, domain_id: int, *, duration: float,
         came_up["plant_following"] = time.monotonic() - probe_started
         _sleep_until(time.monotonic() + SETTLE, processes)
         go.write_text("go\n")
-        began = time.monotonic()  # ~ when the reference went out (the probe polls at 10 Hz)
+        _wait_until(lambda: Path(str(out) + ".stepped").exists(), processes, 10.0,
+                    "the probe did not step the reference")
+        began = time.monotonic()  # ~ when the reference went out (the partition is timed
+        # from it; the probe polls the go file at 10 Hz, and the test's windows start at the
+        # probe's reference_sent)
         came_up["step"] = began - probe_started
         if partition is not None:
             start, length = partition

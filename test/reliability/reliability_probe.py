@@ -10,7 +10,8 @@ measured ZMP samples from the plant side (its own ZMP subscription has matched a
 link: under packet loss that can take seconds longer than the controller's). With ``--go`` it
 then waits until that file exists (the caller creates it once the plant follows the commands:
 a step sent before then winds the controller's integrators up against a plant that does not
-move). Then it publishes the reference and records for ``--duration`` seconds from that moment.
+move). Then it publishes the reference, writes FILE.stepped and records for ``--duration``
+seconds from that moment.
 
 Each command's ``layout.dim[0].label`` (``joints@<sec>.<nanosec>``, the stamp of the joint
 state it was computed from) gives ``command_age``: its arrival wall time minus that stamp, the
@@ -92,6 +93,8 @@ def main(argv: list[str] | None = None) -> int:
             reference.publish(msg)
         if "reference_sent" not in record:
             record["reference_sent"] = stamp()
+            with open(options.out + ".stepped", "w") as stepped:  # the caller times from it
+                stepped.write(f"{record['reference_sent']}\n")
 
     node.create_timer(0.1, publish_reference)  # repeated: survives loss and late matching
     try:

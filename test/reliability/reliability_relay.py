@@ -157,6 +157,9 @@ class RelayNode(Node):
         # Python bytecodes of the main thread).
         self.create_timer(0.1, lambda: None)
         if self.delay > 0.0:
+            # The releaser waits for the GIL when it wakes while a callback runs: hand it over
+            # within 0.5 ms instead of Python's default 5 ms.
+            sys.setswitchinterval(0.0005)
             self._releaser = threading.Thread(target=self._release, name="release",
                                               daemon=True)
             self._releaser.start()

@@ -81,7 +81,10 @@ def _clean_exits(run) -> None:
 
 
 def test_the_loop_tracks_a_step_across_a_delayed_lossy_link(iptables, pair, tmp_path):
-    delay, loss = 0.005, 0.2  # each way; the sweep in docs/safety.md goes further
+    # Each way. Before run_loop waited for the plant to follow, this case could step while
+    # the command path was still matching and send the ZMP 0.27 m off its reference (off the
+    # foot); the sweep in docs/safety.md goes further. The link takes ~6-9 s to come up.
+    delay, loss = 0.02, 0.2
     duration = 9.0
     run = run_loop(pair, tmp_path, DOMAIN, duration=duration, reference=STEP, delay=delay,
                    loss=loss)
