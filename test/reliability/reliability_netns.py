@@ -12,8 +12,12 @@ Faults on the link:
   sees twice that, plus the transport's own);
 * partition: ``ip link set dev <veth> down`` in one namespace.
 
-Run as a script for the delay/loss sweep reported in docs/safety.md:
-    python test/reliability/reliability_netns.py --sweep
+Every run steps the reference only once the loop is closed (see :func:`run_loop`).
+
+Run as a script (as root) for the delay/loss sweep reported in docs/safety.md, one JSON line
+per run (settled error, ZMP range, time outside support_interval, start-up time, latency):
+    python test/reliability/reliability_netns.py --sweep [--repeat 2] [--cases 0.02:0.4,...]
+        [--log-dir DIR]
 """
 
 from __future__ import annotations
