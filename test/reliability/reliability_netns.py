@@ -223,7 +223,10 @@ def run_loop(pair: NetnsPair, log_dir: Path, domain_id: int, *, duration: float,
     """Plant (+ relay) in namespace a, controller and probe in b. Once the loop is closed
     (the probe sees commands and ZMP samples, and the plant logs that it follows the
     commands) the probe publishes ``reference`` and records for ``duration`` s.
-    ``partition`` = (start, length) s after the reference: the veth goes down for that long.
+    ``partition`` = (start, length) s after the reference: the veth goes down for that long;
+    ``record["link"]`` then has when it was asked to go down (``down_requested``), when it was
+    down for sure (``down``) and when it was asked to come up (``up_requested``), in the
+    probe's time base.
     Every process is stopped before returning; times in the record are s since the probe
     started.
 
@@ -242,6 +245,7 @@ def run_loop(pair: NetnsPair, log_dir: Path, domain_id: int, *, duration: float,
     out = log_dir / "probe.json"
     processes: list[NodeProcess] = []
     came_up: dict[str, float] = {}
+    link_events: dict[str, float] = {}
     pair.set_loss(loss)
     try:
         plant_args = ["--params-file", str(CONFIG), "--params-file", str(plant_params)]
@@ -279,8 +283,11 @@ def run_loop(pair: NetnsPair, log_dir: Path, domain_id: int, *, duration: float,
         if partition is not None:
             start, length = partition
             _sleep_until(began + start, processes)
+            link_events["down_requested"] = time.monotonic()
             pair.set_link(False)
+            link_events["down"] = time.monotonic()  # after `ip` returned: the link is down
             _sleep_until(began + start + length, processes)
+            link_events["up_requested"] = time.monotonic()  # before: it may come up earlier
             pair.set_link(True)
         assert probe.process is not None
         probe.process.wait(timeout=duration + 60.0)
@@ -296,6 +303,8 @@ def run_loop(pair: NetnsPair, log_dir: Path, domain_id: int, *, duration: float,
         counters = pair.loss_counters() if loss > 0.0 else {}
         pair.set_loss(0.0)
     record = json.loads(out.read_text()) if out.is_file() else {}
+    if "monotonic_start" in record:  # the probe's time base (both use CLOCK_MONOTONIC)
+        record["link"] = {k: v - record["monotonic_start"] for k, v in link_events.items()}
     return LoopRun(record, stats, counters, processes, came_up)
 
 

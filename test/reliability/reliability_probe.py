@@ -47,6 +47,7 @@ def main(argv: list[str] | None = None) -> int:
     record: dict = {"commands": [], "command_age": [], "diagnostics": [], "zmp": []}
     start = time.monotonic()
     record["wall_start"] = time.time()  # to place the other processes' log lines
+    record["monotonic_start"] = start  # the host's CLOCK_MONOTONIC: to place the caller's events
 
     def stamp() -> float:
         return time.monotonic() - start

@@ -111,17 +111,20 @@ def test_a_partition_gives_safe_mode_then_recovery(pair, tmp_path):
     duration = 10.0
     run = run_loop(pair, tmp_path, DOMAIN, duration=duration, reference=STEP,
                    partition=(start, length))
-    sent = run.record["reference_sent"]
     _clean_exits(run)
     assert _commands_safe(run.record) > 500
     diagnostics = run.record["diagnostics"]
     # (diagnostics are published in namespace b, next to the controller: the probe sees them
-    # through the partition)
-    during = [v["watchdog"] for t, v in diagnostics
-              if sent + start + 0.3 <= t <= sent + start + length]
+    # through the partition). Windows from when the link was down for sure until it was asked
+    # to come up, in the probe's clock: safe mode within state_timeout + a diagnostics period
+    # (0.1 + 0.1 s) + margin 0.1 s.
+    down, up = run.record["link"]["down"], run.record["link"]["up_requested"]
+    assert up - down >= 0.8 * length, run.record["link"]
+    during = [v["watchdog"] for t, v in diagnostics if down + 0.3 <= t <= up]
     assert during and all(w == "safe" for w in during), during
-    before = [v["watchdog"] for t, v in diagnostics if sent + start - 0.5 <= t < sent + start]
-    after = [v for t, v in diagnostics if t > sent + start + length + 1.0]
+    asked = run.record["link"]["down_requested"]
+    before = [v["watchdog"] for t, v in diagnostics if asked - 0.5 <= t < asked]
+    after = [v for t, v in diagnostics if t > up + 1.0]
     assert before and before[-1] == "active", before
     assert after and after[-1]["watchdog"] == "active", after[-1]
     assert int(after[-1]["safe_mode_entries"]) >= 1 and int(after[-1]["resumes"]) >= 1
