@@ -8,11 +8,9 @@ The plant is remapped to ``upstream/...`` topics; the relay forwards
 
 and on the way can
 
-* delay every message by ``--delay`` seconds (one FIFO per direction and topic, released by
-  a thread that sleeps until the oldest message is due, so the real delay is ``--delay`` plus
-  the thread's wake-up latency, ~0.1 ms when the machine is idle; both directions, so the
-  loop sees twice the delay. It used to be a 0.5 ms rclpy timer, which cost ~45 % of a core
-  on its own and, on a loaded machine, held messages back by up to 70 ms more),
+* delay every message by ``--delay`` seconds (a FIFO released by a 0.5 ms timer, so the real
+  delay is ``--delay`` plus up to ~1 ms of timer latency; both directions, so the loop sees
+  twice the delay),
 * drop each message with probability ``--drop`` (seeded, independently per message),
 * ``--reorder``: publish the joint states with the names reversed and two extra joints whose
   values are NaN (the controller must find its joints by name and ignore the others),
@@ -34,7 +32,6 @@ import collections
 import json
 import random
 import sys
-import threading
 import time
 from typing import Any
 
@@ -82,19 +79,13 @@ class _Lane:
         if node.delay <= 0.0:
             self._send(now, msg, now)
         else:
-            with node.wake:
-                self.queue.append((now + node.delay, now, msg))
-                if len(self.queue) == 1:  # else an earlier message already sets the wake-up
-                    node.wake.notify()
+            self.queue.append((now + node.delay, now, msg))
 
-    def release(self, now: float) -> float:
-        """Publish every message due by ``now``; the time the next one is due (inf if none).
-        Called with ``node.wake`` held."""
+    def release(self, now: float) -> None:
         queue = self.queue
         while queue and queue[0][0] <= now:
             _, received, msg = queue.popleft()
-            self._send(received, msg, time.monotonic())
-        return queue[0][0] if queue else float("inf")
+            self._send(received, msg, now)
 
     def _send(self, received: float, msg: Any, now: float) -> None:
         self.publisher.publish(msg)
@@ -127,9 +118,6 @@ class RelayNode(Node):
         self.delay = float(options.delay)
         self.drop = float(options.drop)
         self.rng = random.Random(options.seed)
-        self.wake = threading.Condition()
-        self.stopping = False
-        self._releaser: threading.Thread | None = None
 
     def setup(self) -> None:
         pub = self.create_publisher
@@ -152,17 +140,15 @@ class RelayNode(Node):
         for lane in ("joint_states", "zmp", "commands"):
             self.create_service(SetBool, f"~/forward_{'zmp' if lane == 'zmp' else lane}",
                                 self._switch(lane))
-        # The executor's wait returns to Python at least this often, so that SIGINT is seen
-        # when no message flows (the other processes stop first; the handler runs only between
-        # Python bytecodes of the main thread).
-        self.create_timer(0.1, lambda: None)
         if self.delay > 0.0:
-            # The releaser waits for the GIL when it wakes while a callback runs: hand it over
-            # within 0.5 ms instead of Python's default 5 ms.
-            sys.setswitchinterval(0.0005)
-            self._releaser = threading.Thread(target=self._release, name="release",
-                                              daemon=True)
-            self._releaser.start()
+            # A thread that slept until the oldest message was due cost half the CPU but, on
+            # the loaded machine, held messages 3-8 ms longer on average than this timer.
+            self.create_timer(0.0005, self._release)
+        else:
+            # The executor's wait returns to Python at least this often, so that SIGINT is
+            # seen when no message flows (the handler runs only between Python bytecodes of
+            # the main thread; without it the relay hung until killed and lost its stats).
+            self.create_timer(0.1, lambda: None)
         self.get_logger().info(f"relay: delay {self.delay * 1e3:g} ms each way, drop "
                                f"{self.drop:g}, reorder {self.options.reorder}")
 
@@ -175,20 +161,11 @@ class RelayNode(Node):
         return callback
 
     def _release(self) -> None:
-        # Sleeps until the oldest queued message is due (or a new one arrives) and publishes
-        # whatever is due: no polling, so the delay costs no CPU between messages.
-        with self.wake:
-            while not self.stopping:
-                now = time.monotonic()
-                due = min(lane.release(now) for lane in self.lanes.values())
-                self.wake.wait(None if due == float("inf") else max(0.0, due - now))
+        now = time.monotonic()
+        for lane in self.lanes.values():
+            lane.release(now)
 
     def destroy_node(self) -> None:
-        if self._releaser is not None:
-            with self.wake:
-                self.stopping = True
-                self.wake.notify()
-            self._releaser.join(timeout=2.0)
         lanes = getattr(self, "lanes", {})
         print(json.dumps({name: lane.stats() for name, lane in lanes.items()}), flush=True)
         super().destroy_node()
