@@ -14,8 +14,9 @@ move). Then it publishes the reference, writes FILE.stepped and records for ``--
 seconds from that moment.
 
 Each command's ``layout.dim[0].label`` (``joints@<sec>.<nanosec>``, the stamp of the joint
-state it was computed from) gives ``command_age``: its arrival wall time minus that stamp, the
-sensor-to-command latency of the loop (plant and probe share the host's clock).
+state it was computed from) gives ``command_age``: its arrival wall time here minus that stamp
+(plant and probe share the host's clock): the sensor-to-command latency of the loop plus this
+probe's own lateness (a stalled probe reads a backlog of commands late), so an upper bound.
 """
 
 from __future__ import annotations
