@@ -45,7 +45,8 @@ def main(argv: list[str] | None = None) -> int:
     options = parser.parse_args(argv[:len(argv) - len(ros_args)])
     rclpy.init(args=[sys.argv[0], *ros_args])
     node = rclpy.create_node("probe")
-    record: dict = {"commands": [], "command_age": [], "diagnostics": [], "zmp": []}
+    record: dict = {"commands": [], "command_age": [], "diagnostics": [], "zmp": [],
+                    "zmp_stamp": []}
     start = time.monotonic()
     record["wall_start"] = time.time()  # to place the other processes' log lines
     record["monotonic_start"] = start  # the host's CLOCK_MONOTONIC: to place the caller's events
@@ -69,8 +70,13 @@ def main(argv: list[str] | None = None) -> int:
     node.create_subscription(Float64MultiArray, "joint_acceleration_command", on_command, qos)
     # Best effort for the ZMP (as the controller takes it): under loss a reliable reader gets
     # repaired samples late, and their arrival times would misplace the response in time.
-    node.create_subscription(PointStamped, "zmp/measured",
-                             lambda m: record["zmp"].append([stamp(), m.point.x]),
+    def on_zmp(msg: PointStamped) -> None:
+        record["zmp"].append([stamp(), msg.point.x])
+        # the plant's stamp: tells a sample held up on the way (arrival gap, stamps continuous)
+        # from one never sent or lost (stamps jump)
+        record["zmp_stamp"].append(msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9)
+
+    node.create_subscription(PointStamped, "zmp/measured", on_zmp,
                              QoSProfile(depth=100, reliability=ReliabilityPolicy.BEST_EFFORT))
     node.create_subscription(
         DiagnosticArray, "diagnostics",
