@@ -141,7 +141,14 @@ class RelayNode(Node):
             self.create_service(SetBool, f"~/forward_{'zmp' if lane == 'zmp' else lane}",
                                 self._switch(lane))
         if self.delay > 0.0:
+            # A thread that slept until the oldest message was due cost half the CPU but, on
+            # the loaded machine, held messages 3-8 ms longer on average than this timer.
             self.create_timer(0.0005, self._release)
+        else:
+            # The executor's wait returns to Python at least this often, so that SIGINT is
+            # seen when no message flows (the handler runs only between Python bytecodes of
+            # the main thread; without it the relay hung until killed and lost its stats).
+            self.create_timer(0.1, lambda: None)
         self.get_logger().info(f"relay: delay {self.delay * 1e3:g} ms each way, drop "
                                f"{self.drop:g}, reorder {self.options.reorder}")
 

@@ -1,16 +1,30 @@
 """Plant and controller in two network namespaces joined by a veth pair (see
 test/reliability/reliability_netns.py): the loop stays stable with message delay and loss on
-the link, and
-a partition (veth down) gives safe mode on the controller and the command timeout on the plant,
-then recovery. Needs root and iproute2 (+ iptables for loss): without them these tests FAIL,
-they never skip (CI runs as root). ROS_DOMAIN_ID 54 inside the namespaces only."""
+the link, and a partition (veth down) gives safe mode on the controller and the command timeout
+on the plant, then recovery.
+
+They need root and iproute2 (+ iptables for loss); scripts/test.sh installs the tools when it
+runs as root. Where something is missing they are skipped with a reason that names it and how
+to get it, except under CI=true (as .ci/run is run), where that is a failure: CI must prove
+they ran. ROS_DOMAIN_ID 54 inside the namespaces only."""
 
 from __future__ import annotations
 
 import math
+import os
+from typing import NoReturn
 
 import pytest
-from reliability_netns import NetnsPair, NetnsUnavailableError, run_loop, tracking_error
+from reliability_netns import (
+    PLANT_FOLLOWING,
+    SUPPORT_INTERVAL,
+    NetnsPair,
+    NetnsUnavailableError,
+    excursion,
+    missing_requirement,
+    run_loop,
+    tracking_error,
+)
 from reliability_support import LIMITS, count_lines
 
 pytestmark = [pytest.mark.netns, pytest.mark.dds, pytest.mark.slow]
@@ -19,16 +33,38 @@ DOMAIN = 54
 STEP = 0.1
 
 
+def _unavailable(reason: str) -> NoReturn:
+    """Skip, but fail under CI=true: there a skipped namespace test would hide that it never
+    ran."""
+    if os.environ.get("CI", "").lower() == "true":
+        pytest.fail(f"CI=true and this test must run there, but {reason}", pytrace=False)
+    pytest.skip(reason)
+
+
 @pytest.fixture(scope="module")
 def pair():
+    missing = missing_requirement()
+    if missing is not None:
+        _unavailable(missing)
     try:
         namespaces = NetnsPair.create()
-    except NetnsUnavailableError as error:
-        pytest.fail(f"network namespaces unavailable: {error}")
+    except NetnsUnavailableError as error:  # e.g. a container that forbids namespaces
+        reason = f"network namespaces unavailable: {error}"
+    else:
+        reason = None
+    if reason is not None:
+        _unavailable(reason)
     try:
         yield namespaces
     finally:
         namespaces.destroy()
+
+
+@pytest.fixture
+def iptables() -> None:
+    missing = missing_requirement(loss=True)
+    if missing is not None:
+        _unavailable(missing)
 
 
 def _commands_safe(record: dict) -> int:
@@ -44,8 +80,11 @@ def _clean_exits(run) -> None:
             process.node, process.process.returncode, process.stderr[-800:])
 
 
-def test_the_loop_tracks_a_step_across_a_delayed_lossy_link(pair, tmp_path):
-    delay, loss = 0.005, 0.2  # each way; the sweep in docs/safety.md goes further
+def test_the_loop_tracks_a_step_across_a_delayed_lossy_link(iptables, pair, tmp_path):
+    # Each way. Before run_loop waited for the plant to follow, this case could step while
+    # the command path was still matching and send the ZMP 0.27 m off its reference (off the
+    # foot); the sweep in docs/safety.md goes further. The link takes ~6-9 s to come up.
+    delay, loss = 0.02, 0.2
     duration = 9.0
     run = run_loop(pair, tmp_path, DOMAIN, duration=duration, reference=STEP, delay=delay,
                    loss=loss)
@@ -56,6 +95,13 @@ def test_the_loop_tracks_a_step_across_a_delayed_lossy_link(pair, tmp_path):
         assert 1e3 * delay <= stats["delay_mean_ms"] <= 1e3 * delay + 3.0, (lane, stats)
     for side, (received, dropped) in run.loss.items():
         assert received > 1000 and 0.12 <= dropped / received <= 0.28, (side, received, dropped)
+    # The step went out only once the plant followed the commands (run_loop): the loop was
+    # closed, so the ZMP never leaves the foot on the way (it did, to −0.43 m, when the step
+    # could go out before the command path had matched across the lossy link).
+    path = excursion(run.record, STEP, 0.0, duration - 0.5)
+    low, high = SUPPORT_INTERVAL
+    assert path["outside_support_s"] == 0.0 and low <= path["zmp_range_m"][0] \
+        and path["zmp_range_m"][1] <= high, path
     error = tracking_error(run.record, STEP, duration - 1.5, duration - 0.5)  # settled
     assert error < 0.05 * STEP, f"ZMP error {error:.4g} m with {delay * 1e3:g} ms, {loss:.0%}"
 
@@ -65,22 +111,25 @@ def test_a_partition_gives_safe_mode_then_recovery(pair, tmp_path):
     duration = 10.0
     run = run_loop(pair, tmp_path, DOMAIN, duration=duration, reference=STEP,
                    partition=(start, length))
-    sent = run.record["reference_sent"]
     _clean_exits(run)
     assert _commands_safe(run.record) > 500
     diagnostics = run.record["diagnostics"]
     # (diagnostics are published in namespace b, next to the controller: the probe sees them
-    # through the partition)
-    during = [v["watchdog"] for t, v in diagnostics
-              if sent + start + 0.3 <= t <= sent + start + length]
+    # through the partition). Windows from when the link was down for sure until it was asked
+    # to come up, in the probe's clock: safe mode within state_timeout + a diagnostics period
+    # (0.1 + 0.1 s) + margin 0.1 s.
+    down, up = run.record["link"]["down"], run.record["link"]["up_requested"]
+    assert up - down >= 0.8 * length, run.record["link"]
+    during = [v["watchdog"] for t, v in diagnostics if down + 0.3 <= t <= up]
     assert during and all(w == "safe" for w in during), during
-    before = [v["watchdog"] for t, v in diagnostics if sent + start - 0.5 <= t < sent + start]
-    after = [v for t, v in diagnostics if t > sent + start + length + 1.0]
+    asked = run.record["link"]["down_requested"]
+    before = [v["watchdog"] for t, v in diagnostics if asked - 0.5 <= t < asked]
+    after = [v for t, v in diagnostics if t > up + 1.0]
     assert before and before[-1] == "active", before
     assert after and after[-1]["watchdog"] == "active", after[-1]
     assert int(after[-1]["safe_mode_entries"]) >= 1 and int(after[-1]["resumes"]) >= 1
     plant = next(p for p in run.processes if p.node == "plant_simulator")
     assert count_lines(plant.stderr, "no joint_acceleration_command for 0.2 s") >= 1
-    assert count_lines(plant.stderr, "joint_acceleration_command arriving: following it") >= 2
+    assert count_lines(plant.stderr, PLANT_FOLLOWING) >= 2
     error = tracking_error(run.record, STEP, duration - 1.5, duration - 0.5)
     assert error < 0.05 * STEP, f"ZMP error {error:.4g} m after the partition healed"
