@@ -116,6 +116,11 @@ class RobotParameters:
                            ("l1", " (a length in m)"), ("g", " (gravity in m/s^2)")):
             object.__setattr__(self, name, _positive(f"robot.{name}", getattr(self, name), unit))
         object.__setattr__(self, "l2", _non_negative("robot.l2", self.l2, " (a length in m)"))
+        # Valid numbers can still overflow eq. (7) (l1 = 1e154: m1 l1² = inf); the model
+        # module owns that formula, and imports this one, hence the late import.
+        from zmp_balance.control.model import check_finite_model
+
+        check_finite_model(self)
 
     @property
     def total_mass(self) -> float:

@@ -9,6 +9,17 @@
   an unsaturated command is the law −K x itself.
 * ControllerConfig.from_parameters on random dicts: only ParameterError / LqDesignError ever
   escapes; an accepted config gives a stable design and finite, limited commands.
+
+Reproducible by default: the gate (CI, ``scripts/test.sh``, a plain ``pytest``) runs each
+property on the same derandomised examples every time (hypothesis ``derandomize=True``, 150
+examples, no example database), so a red run is a change of the code, never the dice. An
+exploratory run is separate and is not the gate: ``ZMP_FUZZ=explore`` draws fresh random
+examples (``ZMP_FUZZ_EXAMPLES``, default 2000, per property) and prints the seed and a
+``@reproduce_failure`` blob for what it finds; whatever it finds becomes a plain regression
+test here (as the ones below), e.g.
+
+    export ZMP_FUZZ=explore ZMP_FUZZ_EXAMPLES=5000
+    python -m pytest -q -p no:cacheprovider test/reliability/test_reliability_fuzz.py
 """
 
 from __future__ import annotations
@@ -30,14 +41,18 @@ from zmp_balance.params import (
     SCHEMA_BY_NAME,
     ControllerConfig,
     ParameterError,
+    PlantConfig,
+    RobotParameters,
     specs_for,
 )
 
 NAMES = ("ankle_pitch", "waist_pitch")
 CONFIG = ControllerConfig.from_parameters({})
 DESIGN = design_for(CONFIG)
-EXAMPLES = int(os.environ.get("ZMP_FUZZ_EXAMPLES", "150"))  # more for a long local run
-FUZZ = settings(max_examples=EXAMPLES, deadline=None,
+EXPLORE = os.environ.get("ZMP_FUZZ", "gate") == "explore"
+EXAMPLES = int(os.environ.get("ZMP_FUZZ_EXAMPLES", "2000" if EXPLORE else "150"))
+FUZZ = settings(max_examples=EXAMPLES, deadline=None, derandomize=not EXPLORE,
+                database=None, print_blob=True,
                 suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large])
 
 # Floats a sensor driver could put in a message: ordinary, huge, tiny, NaN, ±inf.
@@ -249,3 +264,82 @@ def test_controller_parameters_raise_only_parameter_errors_and_any_accepted_set_
         u = sup.tick(t)
         assert u is not None and all(math.isfinite(x) for x in u)
         assert abs(u[0]) <= lim1 and abs(u[1]) <= lim2
+
+
+# -- regression: parameters out of scale (found by the parameter fuzz above) -----------------
+# Every value below is a valid positive finite number, and each overflows double precision
+# (largest finite 1.8e308) somewhere in eq. (7) or eq. (11)-(12), by hand:
+OUT_OF_SCALE = [
+    # The fuzzer's find: D's m1 l1² = 30 · 1e308 = inf (traceback and exit 1 before).
+    ("robot.l1", 1e154, ("robot.l1",), "two-mass model of eq. (7)"),
+    # D finite (d1 ≈ -1.4e200), but W d1² = 1e3 · 2e400 = inf in R = Dᵀ W D + R̃.
+    ("robot.l1", 1e100, ("robot.l1",), "cost Q, R, S of eq. (11)"),
+    # (l1 + l2)² = 1e400 (Python's ** raised OverflowError here).
+    ("robot.l2", 1e200, ("robot.l2",), "two-mass model of eq. (7)"),
+    # Huge masses: m2 (l1 + l2)² = 2.25e308 = inf.
+    ("robot.m2", 1e308, ("robot.m2",), "two-mass model of eq. (7)"),
+    # Tiny g: (m g) = 70 · 5e-324 rounds to 3.5e-322 and d1 = -112.5 / 3.5e-322 = -inf.
+    ("robot.g", 5e-324, ("robot.g",), "two-mass model of eq. (7)"),
+    # Tiny g, model finite (d1 ≈ -1.6e300), but W d1² = inf (an eigvalsh LinAlgError before).
+    ("robot.g", 1e-300, ("robot.g",), "cost Q, R, S of eq. (11)"),
+    # A period of 1e300 s: the ZOH of the double integrators (dt², dt³ in Bd, Qd) = inf.
+    ("control_rate_hz", 1e-300, ("control_rate_hz",), "sampled cost"),
+    # Q̃ = 1e300 I: integrated over one period, the sampled cost overflows.
+    ("weights.Q_tilde", [1e300] * 6, ("weights.Q_tilde",), "sampled cost"),
+]
+
+
+def _shape_of_the_line(error: ParameterError, names: tuple[str, ...]) -> None:
+    text = str(error)
+    assert "\n" not in text and error.name in names, text
+    assert text.startswith(f"parameter '{error.name}' = "), text
+    assert "out of scale" in text and "the default is" in text, text
+
+
+@pytest.mark.parametrize(("name", "value", "names", "where"), OUT_OF_SCALE,
+                         ids=[f"{n}={v if not isinstance(v, list) else v[0]:g}"
+                              for n, v, _, _ in OUT_OF_SCALE])
+def test_a_parameter_that_overflows_the_model_or_design_is_a_parameter_error(name, value,
+                                                                            names, where):
+    """Out of scale is a ParameterError naming the parameter, never a ValueError,
+    LinAlgError or OverflowError (which the nodes turned into a traceback and exit 1)."""
+    with pytest.raises(ParameterError) as caught:
+        design_for(ControllerConfig.from_parameters({name: value}))
+    _shape_of_the_line(caught.value, names)
+    assert where in str(caught.value)
+
+
+def test_huge_masses_together_name_a_mass():
+    """m1 = m2 = 1e308: m1 + m2 = inf (C1 = inf/inf = NaN); either mass alone put back to its
+    default gives a finite model? Only m2: with m2 = 40, m g = 9.8e309 = inf and D = 0, but
+    with m1 = 30, m2 (l1 + l2)² = inf still. So robot.m2 is named."""
+    with pytest.raises(ParameterError) as caught:
+        RobotParameters(m1=1e308, m2=1e308)
+    _shape_of_the_line(caught.value, ("robot.m2",))
+
+
+def test_the_model_check_is_where_robot_parameters_are_built():
+    """The plant's config (which builds no LQ design) refuses a model overflow too."""
+    with pytest.raises(ParameterError, match=r"^parameter 'robot\.l1' = 1e\+154: out of scale"):
+        PlantConfig.from_parameters({"robot.l1": 1e154})
+
+
+def test_extreme_but_representable_robots_still_design():
+    """The check refuses only what overflows: these extremes give finite stable designs."""
+    for values in ({"robot.l1": 1e-300}, {"robot.m1": 1e308}, {"robot.g": 1e300},
+                   {"robot.m1": 5e-324}):
+        design = design_for(ControllerConfig.from_parameters(values))
+        assert design.is_stable and np.all(np.isfinite(design.K)), values
+
+
+def test_zmp_analysis_gives_the_one_line_and_status_2(tmp_path, capsys):
+    from zmp_balance.analysis.cli import main
+
+    params = tmp_path / "huge.yaml"
+    params.write_text("controller:\n  ros__parameters:\n    robot:\n      l1: 1.0e+154\n")
+    for command in (["design", "--params", str(params)],
+                    ["zeros", "--model", "two-mass", "--l1", "1e154"]):
+        assert main(command) == 2, command
+        err = capsys.readouterr().err
+        assert err.count("\n") == 1 and "Traceback" not in err, err
+        assert "parameter 'robot.l1' = 1e+154: out of scale" in err, err

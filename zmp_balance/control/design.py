@@ -18,16 +18,26 @@ term is kept and the design converges to the continuous one as the period shrink
 
 from __future__ import annotations
 
+import dataclasses
+from collections.abc import Callable
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 import scipy.linalg
 
-from zmp_balance.control.model import LinearSystem, one_mass_model, two_mass_model
-from zmp_balance.params import LqWeights, RobotParameters
+from zmp_balance.control.model import (
+    ROBOT_FIELDS,
+    LinearSystem,
+    decades_from,
+    one_mass_model,
+    two_mass_model,
+)
+from zmp_balance.params import SCHEMA_BY_NAME, LqWeights, ParameterError, RobotParameters
 
 __all__ = [
     "INPUT_NAMES",
+    "DesignOverflowError",
     "STATE_NAMES",
     "LqDesign",
     "LqDesignError",
@@ -47,6 +57,17 @@ INPUT_NAMES = ("ddtheta1", "ddtheta2")
 
 class LqDesignError(ValueError):
     """The weights admit no LQ solution; the message names the violated condition."""
+
+
+class DesignOverflowError(LqDesignError):
+    """An intermediate of the design (cost, sampled cost, Riccati solution, gain) is not finite
+    in double precision: some parameter is out of scale. :func:`two_mass_servo_design` turns it
+    into a ParameterError naming that parameter."""
+
+
+def _require_finite(what: str, *arrays: np.ndarray) -> None:
+    if not all(np.all(np.isfinite(a)) for a in arrays):
+        raise DesignOverflowError(f"{what} is not finite in double precision")
 
 
 @dataclass(frozen=True)
@@ -100,10 +121,12 @@ def output_weighted_cost(servo: ServoPlant, weights: LqWeights
         raise LqDesignError(f"R_tilde must be {m}x{m} for this servo, got "
                             f"{weights.R_tilde.shape[0]}x{weights.R_tilde.shape[1]}")
     w = weights.W
-    q = w * sys.C.T @ sys.C + weights.Q_tilde
-    r = w * sys.D.T @ sys.D + weights.R_tilde
-    s = w * sys.C.T @ sys.D
-    r = 0.5 * (r + r.T)
+    with np.errstate(all="ignore"):  # overflow is checked just below
+        q = w * sys.C.T @ sys.C + weights.Q_tilde
+        r = w * sys.D.T @ sys.D + weights.R_tilde
+        s = w * sys.C.T @ sys.D
+        r = 0.5 * (r + r.T)
+    _require_finite("the cost Q, R, S of eq. (11)", q, r, s)
     min_r = float(np.min(np.linalg.eigvalsh(r)))
     if min_r <= 1e-12 * max(1.0, float(np.max(np.abs(r)))):
         raise LqDesignError(f"R = D^T W D + R_tilde must be positive definite; smallest "
@@ -113,7 +136,9 @@ def output_weighted_cost(servo: ServoPlant, weights: LqWeights
 
 def existence_min_eigenvalue(q: np.ndarray, r: np.ndarray, s: np.ndarray) -> float:
     """Smallest eigenvalue of Q − S R⁻¹ Sᵀ; eq. (12) asks for it to be >= 0."""
-    schur = q - s @ np.linalg.solve(r, s.T)
+    with np.errstate(all="ignore"):
+        schur = q - s @ np.linalg.solve(r, s.T)
+    _require_finite("Q - S R^-1 S^T of eq. (12)", schur)
     return float(np.min(np.linalg.eigvalsh(0.5 * (schur + schur.T))))
 
 
@@ -170,9 +195,19 @@ def _solve(solver, *args, **kwargs) -> np.ndarray:
     except (np.linalg.LinAlgError, ValueError) as error:
         raise LqDesignError(f"Riccati equation has no stabilising solution ({error}); check "
                             f"that the weights make every mode observable") from None
-    if not np.all(np.isfinite(p)):
-        raise LqDesignError("Riccati solution is not finite; check the weights")
+    _require_finite("the Riccati solution P", p)
     return 0.5 * (p + p.T)
+
+
+def _gain(r: np.ndarray, rhs: np.ndarray) -> np.ndarray:
+    """K = r⁻¹ rhs, finite, else LqDesignError (not numpy's LinAlgError)."""
+    try:
+        with np.errstate(all="ignore"):
+            k = np.linalg.solve(r, rhs)
+    except np.linalg.LinAlgError as error:
+        raise LqDesignError(f"gain K: {error}") from None
+    _require_finite("the gain K", k)
+    return k
 
 
 def lq_servo(servo: ServoPlant, weights: LqWeights) -> LqDesign:
@@ -181,7 +216,7 @@ def lq_servo(servo: ServoPlant, weights: LqWeights) -> LqDesign:
     min_eig = _check_existence(q, r, s)
     a, b = servo.system.A, servo.system.B
     p = _solve(scipy.linalg.solve_continuous_are, a, b, q, r, s=s)
-    k = np.linalg.solve(r, b.T @ p + s.T)
+    k = _gain(r, b.T @ p + s.T)
     poles = np.linalg.eigvals(a - b @ k)
     if not np.all(poles.real < 0.0):
         raise LqDesignError(f"closed loop is not stable (max real part {poles.real.max():.3g})")
@@ -212,9 +247,12 @@ def discrete_lq_servo(servo: ServoPlant, weights: LqWeights, rate_hz: float) -> 
     dt = 1.0 / rate
     q, r, s = output_weighted_cost(servo, weights)
     min_eig = _check_existence(q, r, s)
-    ad, bd, qd, rd, sd = zoh_cost(servo.system.A, servo.system.B, q, r, s, dt)
+    with np.errstate(all="ignore"):
+        ad, bd, qd, rd, sd = zoh_cost(servo.system.A, servo.system.B, q, r, s, dt)
+    _require_finite("the sampled cost (ZOH over one period)", ad, bd, qd, rd, sd)
     p = _solve(scipy.linalg.solve_discrete_are, ad, bd, qd, rd, s=sd)
-    k = np.linalg.solve(rd + bd.T @ p @ bd, bd.T @ p @ ad + sd.T)
+    with np.errstate(all="ignore"):
+        k = _gain(rd + bd.T @ p @ bd, bd.T @ p @ ad + sd.T)
     poles = np.linalg.eigvals(ad - bd @ k)
     if not np.all(np.abs(poles) < 1.0):
         raise LqDesignError(
@@ -230,11 +268,69 @@ def two_mass_servo_design(robot: RobotParameters | None = None,
 
     Continuous when ``rate_hz`` is None, else the sampled design at that rate.
     """
-    servo = augment_servo(two_mass_model(robot or RobotParameters()), angle_index=1)
+    robot = robot or RobotParameters()
     weights = weights or LqWeights()
+    try:
+        return _two_mass(robot, weights, rate_hz)
+    except DesignOverflowError as error:
+        raise _blame(robot, weights, rate_hz, error) from None
+
+
+def _two_mass(robot: RobotParameters, weights: LqWeights, rate_hz: float | None) -> LqDesign:
+    servo = augment_servo(two_mass_model(robot), angle_index=1)
     if rate_hz is None:
         return lq_servo(servo, weights)
     return discrete_lq_servo(servo, weights, rate_hz)
+
+
+def _scale(value: Any) -> float:
+    """Size of a parameter for :func:`_blame`: |x|, or the largest |entry| of a weight."""
+    return float(np.max(np.abs(np.asarray(value, dtype=float)), initial=0.0))
+
+
+def _blame(robot: RobotParameters, weights: LqWeights, rate_hz: float | None,
+           error: DesignOverflowError) -> ParameterError:
+    """The parameter that makes the design overflow, as a one-line ParameterError.
+
+    Each of robot.*, weights.* and control_rate_hz is put back to its default alone; of those
+    that then let the design finish without overflow (stable or not), the one furthest from
+    its default in decades is named; if none alone does, the one furthest from its default.
+    """
+    default_w = LqWeights()
+    candidates: list[tuple[str, Any, Any, Callable[[], LqDesign]]] = []
+    for name in ROBOT_FIELDS:
+        default = RobotParameters.__dataclass_fields__[name].default
+        candidates.append((f"robot.{name}", getattr(robot, name), default,
+                           lambda n=name, d=default: _two_mass(
+                               dataclasses.replace(robot, **{n: d}), weights, rate_hz)))
+    for name in ("W", "Q_tilde", "R_tilde"):
+        default = getattr(default_w, name)
+        candidates.append((f"weights.{name}", getattr(weights, name), default,
+                           lambda n=name, d=default: _two_mass(
+                               robot, dataclasses.replace(weights, **{n: d}), rate_hz)))
+    if rate_hz is not None:
+        default = float(SCHEMA_BY_NAME["control_rate_hz"].default)
+        candidates.append(("control_rate_hz", rate_hz, default,
+                           lambda d=default: _two_mass(robot, weights, d)))
+    fixes = []
+    for candidate in candidates:
+        try:
+            candidate[3]()
+        except (DesignOverflowError, ParameterError):
+            continue
+        except LqDesignError:
+            pass  # finite now, if not stabilising: this parameter was the overflow
+        fixes.append(candidate)
+    name, value, default, _ = max(fixes or candidates,
+                                  key=lambda c: decades_from(_scale(c[1]), _scale(c[2])))
+    shown = f"{default:g}" if isinstance(default, float) else str(_show_default(default))
+    return ParameterError(name, value, f"out of scale: {error} (LQ design, eq. 11-12); the "
+                                       f"default is {shown}")
+
+
+def _show_default(value: Any) -> list[float]:
+    array = np.asarray(value, dtype=float)
+    return [float(x) for x in (np.diag(array) if array.ndim == 2 else array)]
 
 
 def one_mass_servo_design(length: float = 1.0, g: float = 9.81, W: float = 1000.0,

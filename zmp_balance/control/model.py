@@ -30,7 +30,10 @@ import numpy as np
 from zmp_balance.params import ParameterError, RobotParameters
 
 __all__ = [
+    "ROBOT_FIELDS",
     "LinearSystem",
+    "check_finite_model",
+    "decades_from",
     "linear_zmp",
     "nonlinear_zmp",
     "one_mass_model",
@@ -105,13 +108,54 @@ def one_mass_transfer_function(length: float = 1.0, g: float = 9.81
     return np.array([-l * l, 0.0, g * l]), np.array([g, 0.0, 0.0])
 
 
+ROBOT_FIELDS = ("m1", "m2", "l1", "l2", "g")
+
+
+def _output_coefficients(m1: float, m2: float, l1: float, l2: float, g: float) -> np.ndarray:
+    """[c1, c2, d1, d2] of eq. (7) in float64; an overflow gives inf or NaN, never an error."""
+    with np.errstate(all="ignore"):  # Python's ** raises OverflowError; float64 gives inf
+        m1, m2, l1, l2, g = (np.float64(x) for x in (m1, m2, l1, l2, g))
+        m = m1 + m2
+        return np.array([(m * l1 + m2 * l2) / m, m2 * l2 / m,
+                         -(m1 * l1 * l1 + m2 * (l1 + l2) * (l1 + l2)) / (m * g),
+                         -m2 * (l1 + l2) * l2 / (m * g)])
+
+
+def check_finite_model(robot: RobotParameters) -> None:
+    """ParameterError unless C1 and D of eq. (7) are finite in double precision.
+
+    Every field may be a valid positive number while a product overflows (robot.l1 = 1e154
+    gives m1 l1² = inf) or a quotient does (robot.g = 5e-324). The error names the field to
+    blame: of those whose default alone makes the model finite, the one furthest from its
+    default (in decades); if no single field does, the one furthest from its default.
+    """
+    values = {name: float(getattr(robot, name)) for name in ROBOT_FIELDS}
+    if np.all(np.isfinite(_output_coefficients(**values))):
+        return
+    default = RobotParameters.__dataclass_fields__
+    defaults = {name: float(default[name].default) for name in ROBOT_FIELDS}
+    fixes = [name for name in ROBOT_FIELDS
+             if np.all(np.isfinite(_output_coefficients(**{**values, name: defaults[name]})))]
+    name = max(fixes or ROBOT_FIELDS, key=lambda n: decades_from(values[n], defaults[n]))
+    raise ParameterError(f"robot.{name}", values[name],
+                         f"out of scale: the two-mass model of eq. (7) overflows in double "
+                         f"precision (C1 or D not finite); the default is {defaults[name]:g}")
+
+
+def decades_from(value: float, default: float) -> float:
+    """|log10(value / default)|: how many decades a positive value lies from its default."""
+    if value <= 0.0 or default <= 0.0:
+        return 0.0
+    return abs(math.log10(value) - math.log10(default))
+
+
 def two_mass_output_matrices(robot: RobotParameters) -> tuple[np.ndarray, np.ndarray]:
-    """C1 (1×2) and D (1×2) of eq. (7), from the linearised ZMP of the two point masses."""
-    m1, m2, l1, l2, g = robot.m1, robot.m2, robot.l1, robot.l2, robot.g
-    m = m1 + m2
-    c1 = np.array([[(m * l1 + m2 * l2) / m, m2 * l2 / m]])
-    d = np.array([[-(m1 * l1**2 + m2 * (l1 + l2) ** 2) / (m * g), -m2 * (l1 + l2) * l2 / (m * g)]])
-    return c1, d
+    """C1 (1×2) and D (1×2) of eq. (7), from the linearised ZMP of the two point masses.
+
+    Finite for any RobotParameters (its construction runs :func:`check_finite_model`).
+    """
+    c = _output_coefficients(robot.m1, robot.m2, robot.l1, robot.l2, robot.g)
+    return c[:2].reshape(1, 2), c[2:].reshape(1, 2)
 
 
 def two_mass_model(robot: RobotParameters | None = None) -> LinearSystem:
