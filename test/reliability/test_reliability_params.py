@@ -68,6 +68,13 @@ START_CASES = [
     ("controller", "acceleration_limits", [10.0, 0.0], "every limit must be > 0"),
     ("controller", "support_interval", [0.2, -0.05], "low < high"),
     ("controller", "weights.Wx", 1.0, "unknown parameter (did you mean 'weights.W'?)"),
+    # Valid numbers that overflow eq. (7) or the design in double precision (found by the
+    # parameter fuzz of test_reliability_fuzz.py: a traceback and exit 1 before).
+    ("controller", "robot.l1", 1e154, "out of scale: the two-mass model of eq. (7)"),
+    ("controller", "robot.m2", 1e308, "out of scale: the two-mass model of eq. (7)"),
+    ("controller", "robot.g", 1e-300, "out of scale: the cost Q, R, S of eq. (11)"),
+    ("controller", "control_rate_hz", 1e-300, "out of scale: the sampled cost"),
+    ("plant_simulator", "robot.l1", 1e154, "out of scale: the two-mass model of eq. (7)"),
     ("controller", "gains", 1.0, "unknown parameter"),
     ("plant_simulator", "robot.m1", 0.0, "must be > 0 (a mass in kg)"),
     ("plant_simulator", "robot.l1", -1.0, "must be > 0 (a length in m)"),
@@ -84,7 +91,8 @@ START_CASES = [
 ]
 # These go in with -p instead of a file (both paths must give the same one line).
 BY_COMMAND_LINE = {("controller", "robot.m1", "nan"), ("controller", "state_timeout", "0.0"),
-                   ("plant_simulator", "physics_rate_hz", "0.0")}
+                   ("plant_simulator", "physics_rate_hz", "0.0"),
+                   ("controller", "robot.l1", "1e+154")}  # as -p robot.l1:=1e+154
 
 
 def _shown(value) -> str:
@@ -149,6 +157,7 @@ def test_a_bad_start_parameter_stops_the_process_with_one_line(case, start_resul
     assert rule in line, line
 
 
+@pytest.mark.dds
 def test_l2_zero_message_explains_the_non_minimum_phase_model(start_results):
     _, stderr, _ = start_results[_case_id(("controller", "robot.l2", 0.0, ""))]
     for words in ("one-mass pendulum", "right-half-plane zero", "undershoot", "waterbed",
@@ -273,7 +282,7 @@ def psd(draw, n: int, rank_max: int | None = None):
     return scale * factor @ factor.T
 
 
-@settings(max_examples=200, deadline=None)
+@settings(max_examples=200, deadline=None, derandomize=True)  # the same 200 cases every run
 @given(q=psd(6), r=psd(2), w=st.floats(0.0, 1e5))
 def test_eq12_holds_whenever_the_earlier_checks_pass(q, r, w):
     """Every (W ≥ 0, Q̃ ≥ 0, R̃ ≥ 0) the parameter checks accept gives Q − S R⁻¹ Sᵀ ≥ 0 once
