@@ -11,7 +11,9 @@ launch`` does, and asserts a clean exit: status 0 and no "Traceback" on stderr.
 Fixtures (bind them in a test module: ``launcher = ros_harness.launcher`` etc., which keeps
 ruff's F811 quiet, or list the module in ``pytest_plugins``):
 
-* ``domain_id`` (module): the run's ROS_DOMAIN_ID (:data:`RUN_DOMAIN`).
+* ``domain_id`` (module): the run's ROS_DOMAIN_ID (:data:`RUN_DOMAIN`). Every fixture that
+  starts ROS depends on it, and it fails (before anything starts) any test of the module that
+  uses it without the ``dds`` mark, so ``-m "not dds"`` never starts a node or a context.
 * ``observer`` (function): an :class:`Observer` on that domain.
 * ``launcher`` (function): a :class:`Launcher` whose processes are stopped and checked at the
   end of the test.
@@ -292,6 +294,14 @@ class Observer:
         self.wait_for(lambda: self.node.count_publishers(topic) >= count, timeout,
                       f"{count} publisher(s) on {topic}", processes)
 
+    def wait_for_match(self, collector: Collector, count: int = 1,
+                       timeout: float = DEFAULT_TIMEOUT,
+                       processes: Sequence[NodeProcess] = ()) -> None:
+        """Until ``collector``'s subscription is matched with ``count`` publishers (DDS
+        discovery done both ways): only then does "no message" mean nothing was sent."""
+        self.wait_for(lambda: collector.subscription.get_publisher_count() >= count, timeout,
+                      f"{count} matched publisher(s) on {collector.topic}", processes)
+
     def wait_for_subscribers(self, topic: str, count: int = 1, timeout: float = DEFAULT_TIMEOUT,
                              processes: Sequence[NodeProcess] = ()) -> None:
         self.wait_for(lambda: self.node.count_subscribers(topic) >= count, timeout,
@@ -361,8 +371,22 @@ def parse_gain(text: str) -> list[list[float]]:
 # Fixtures
 
 
+def unmarked_users(request: pytest.FixtureRequest, fixture: str = "domain_id") -> list[str]:
+    """Tests of the requesting module, selected in this session, that use ``fixture`` (directly
+    or through another fixture) and lack the ``dds`` mark."""
+    module = request.node.path
+    return [item.nodeid for item in request.session.items
+            if getattr(item, "path", None) == module
+            and fixture in getattr(item, "fixturenames", ())
+            and item.get_closest_marker("dds") is None]
+
+
 @pytest.fixture(scope="module")
 def domain_id(request: pytest.FixtureRequest) -> int:
+    unmarked = unmarked_users(request)
+    if unmarked:  # fail before any process or context starts
+        pytest.fail(f"these tests start ROS (through domain_id) but lack @pytest.mark.dds, so "
+                    f"-m 'not dds' would run them: {', '.join(unmarked)}", pytrace=False)
     return RUN_DOMAIN
 
 
