@@ -120,6 +120,8 @@ def test_runtime_parameter_update_redesigns_and_an_invalid_one_is_refused(launch
     controller = launcher.start("controller")
     live = [controller]
     k0 = parse_gain(diagnostic_values(diagnostics.wait_for(processes=live)[0][1])["gain_K"])
+    # Discovery done both ways before "no command" can mean the controller sent none.
+    observer.wait_for_match(commands, processes=live)
 
     results = observer.set_parameters("controller", {"weights.W": 2000.0}, processes=live)
     assert results[0].successful, results[0].reason
@@ -152,7 +154,10 @@ def test_runtime_parameter_update_redesigns_and_an_invalid_one_is_refused(launch
     after = diagnostic_values(diagnostics.wait_for(processes=live)[0][1])
     assert after["gain_updates"] == "1"
     assert np.allclose(parse_gain(after["gain_K"]), k1, rtol=0, atol=0)
-    assert commands.count == 0  # no joint state or ZMP yet: the controller published nothing
+    # Matched since k0 (seconds of redesigns, refusals, diagnostics): no joint state or ZMP
+    # yet, so the controller published nothing.
+    assert commands.subscription.get_publisher_count() == 1
+    assert commands.count == 0
 
 
 def test_two_robots_in_two_namespaces_do_not_talk_to_each_other(launcher, observer):
