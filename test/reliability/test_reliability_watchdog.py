@@ -35,8 +35,6 @@ BLEND = 0.5
 DAMPING = 4.0
 RATE = 500.0
 DIAG_PERIOD = 0.1
-LATE = 5.0
-"""Loosest tick spacing assumed, in control periods (the machine is shared: ticks run late)."""
 
 
 def point(x: float) -> PointStamped:
@@ -70,19 +68,29 @@ def _start(launcher, observer):
     return commands, states, zmp, diagnostics, reference, live
 
 
-def _step_bound(gain: np.ndarray, rates: np.ndarray, accelerations: np.ndarray,
-                theta2_max: float, error_max: float) -> np.ndarray:
-    """Largest change of the command between two ticks during the blend, per joint.
+def _label_stamp(msg) -> float:
+    """System time [s] of the joint state a command was computed from (its layout label
+    ``joints@<sec>.<nanosec>``, the plant's header stamp)."""
+    sec, nanosec = msg.layout.dim[0].label.split("@")[1].split(".")
+    return int(sec) + 1e-9 * int(nanosec)
 
-    u = h + α (L − h) with α = (t − t0)/T: one tick of spacing Δ changes u by
-    (Δ/T)|L − h| + α|ΔL| <= 2·lim·Δ/T + |ΔL| (h and L both within the limits), and the LQ
-    command L = −K x itself changes by |ΔL| <= Δ Σ_j |K_ij| max|ẋ_j| with ẋ = [θ̇1, θ̇2, θ̈1,
-    θ̈2, p_ref − p, θ2], measured over the window (θ̈ is the command, which the plant applies).
-    Δ is taken as LATE control periods, not one: ticks run late on a shared machine."""
-    delta = LATE / RATE
+
+def _step_bounds(gain: np.ndarray, spans: np.ndarray, rates: np.ndarray,
+                 accelerations: np.ndarray, theta2_max: float, error_max: float) -> np.ndarray:
+    """Largest change of the command from one received command to the next, per joint
+    (rows: the pairs; columns: θ̈1, θ̈2), when the pair's ticks lie at most ``spans`` apart.
+
+    The blend of supervisor.py is u = h + α (L − h) with α = (t − t0)/T, t the controller's
+    clock. Ticks Δ apart (one tick or several whose commands the observer never saw) change u
+    by (Δ/T)|L − h| + α|ΔL| <= 2·lim·Δ/T + |ΔL| (h and L both within the limits); the LQ
+    command L = −K x changes by |ΔL| <= Σ_j |K_ij| |Δx_j|, and x moves by at most
+    Δ·max|ẋ| with ẋ = [θ̇1, θ̇2, θ̈1, θ̈2, p_ref − p, θ2] measured over the window (θ̈ is the
+    command, which the plant applies) over the time between the two joint states used, which
+    lies within the same span (see the caller)."""
     x_dot = np.array([rates[0], rates[1], accelerations[0], accelerations[1], error_max,
                       theta2_max])
-    return 2.0 * np.array(LIMITS) * delta / BLEND + delta * np.abs(gain) @ x_dot
+    spans = np.asarray(spans, dtype=float)[:, None]
+    return spans * (2.0 * np.array(LIMITS) / BLEND + np.abs(gain) @ x_dot)
 
 
 def _rest_decay(v0: float, limit: float, duration: float, damping: float = DAMPING) -> float:
@@ -100,6 +108,8 @@ def _rest_decay(v0: float, limit: float, duration: float, damping: float = DAMPI
 @pytest.mark.parametrize("lane", ["joint_states", "zmp"])
 def test_stale_input_gives_safe_mode_and_a_bumpless_resume(launcher, observer, lane):
     commands, states, zmp, diagnostics, reference, live = _start(launcher, observer)
+    # System time minus monotonic time: maps the plant's stamps onto the arrival clock.
+    clock_offset = time.time() - time.monotonic()
     gain = np.array(parse_gain(diagnostic_values(diagnostics.latest())["gain_K"]))
     reference.publish(point(0.1))
     moved_at = time.monotonic()
@@ -170,10 +180,26 @@ def test_stale_input_gives_safe_mode_and_a_bumpless_resume(launcher, observer, l
         assert late <= 3.0 * expected + slack + 2e-3, (joint, early, late, expected, span)
     assert max(abs(v) for v in plant_states[0][1].velocity) > 0.02, "joints must be moving"
 
-    # Bumpless: no step across the resume larger than the blend allows.
-    window = [(t, list(m.data)) for t, m in commands.items()
+    # Bumpless: no step across the resume larger than the blend allows for the time that
+    # passed. The ticks of two received commands i, i+1 lie at most r[i+1] − σ[i] apart
+    # (arrival r of the second, stamp σ of the joint state the first was computed from):
+    # a tick comes after the joint state it uses and before its command arrives. A shared
+    # machine starves processes for tens of ms, and the observer may miss commands (depth 1),
+    # so this span, not one control period, is what the blend law is held to. The joint
+    # states the two ticks used are no further apart than their ticks, so the same span.
+    # A safe-mode tick without joint states carries the last stamp before the outage: its
+    # tick is then placed no earlier than its arrival less the longest stamp-to-arrival time
+    # of a command with a fresh stamp (the observer's own lag).
+    window = [(t, m) for t, m in commands.items()
               if t_on_request - 0.05 <= t <= t_on_request + BLEND + 0.2]
-    steps = np.array([np.abs(np.subtract(b, a)) for (_, a), (_, b) in
+    arrivals = np.array([t + clock_offset for t, _ in window])
+    stamps = np.array([_label_stamp(m) for _, m in window])
+    fresh = stamps >= arrivals - STATE_TIMEOUT
+    assert np.all(arrivals - stamps > 0.0)  # the clocks line up: a tick follows its state
+    lag = np.max(arrivals[fresh] - stamps[fresh])
+    earliest_tick = np.where(fresh, stamps, arrivals - lag)
+    spans = arrivals[1:] - earliest_tick[:-1]
+    steps = np.array([np.abs(np.subtract(b.data, a.data)) for (_, a), (_, b) in
                       itertools.pairwise(window)])
     moving = [(t, m) for t, m in states.items() if t_on_request - 0.05 <= t]
     rates = np.max([np.abs(m.velocity) for _, m in moving], axis=0)
@@ -181,8 +207,10 @@ def test_stale_input_gives_safe_mode_and_a_bumpless_resume(launcher, observer, l
     error = max(abs(-0.03 - m.point.x) for t, m in zmp.items() if t >= t_on_request - 0.05)
     accelerations = np.max([np.abs(m.data) for t, m in commands.items()
                             if t >= t_on_request - 0.05], axis=0)
-    bound = _step_bound(gain, rates, accelerations, theta2, error)
-    worst = steps.max(axis=0)
+    bounds = _step_bounds(gain, spans, rates, accelerations, theta2, error)
+    ratio = steps / bounds
+    worst_at = int(np.argmax(ratio.max(axis=1)))
+    worst, bound = steps[worst_at], bounds[worst_at]
     # The gap the blend bridges: the last safe command to the LQ command at the resume,
     # u = clip(−K x) with the plant's state then and the integrators frozen in safe mode.
     # (the last command before the request, however long a loaded machine held it back)
@@ -193,9 +221,12 @@ def test_stale_input_gives_safe_mode_and_a_bumpless_resume(launcher, observer, l
                   float(frozen["integrator_v"])])
     lq = np.clip(-gain @ x, -np.array(LIMITS), np.array(LIMITS))
     gap = np.abs(lq - before[-1])
-    print(f"lane {lane}: worst step {worst}, bound {bound}, gap {gap}, rates {rates}")
-    assert np.all(worst <= bound), (worst, bound)
+    typical = np.median(bounds, axis=0)
+    print(f"lane {lane}: worst step {worst} against {bound} (span {spans[worst_at] * 1e3:.1f} "
+          f"ms), typical bound {typical}, gap {gap}, rates {rates}, spans max "
+          f"{spans.max() * 1e3:.1f} ms, observer lag {lag * 1e3:.1f} ms")
+    assert np.all(steps <= bounds), (worst, bound, spans[worst_at])
     if lane == "zmp":
         # (so a resume without the blend, which jumps by the gap, would break the bound)
-        assert np.max(gap / bound) > 1.2, "the resume must bridge a gap larger than the bound"
+        assert np.max(gap / typical) > 1.2, "the resume must bridge a gap larger than a step"
     assert assert_commands_safe(commands.messages()) > 0
