@@ -35,6 +35,10 @@ def point(x: float) -> PointStamped:
     return msg
 
 
+def stamp(msg) -> float:
+    return msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec
+
+
 def watchdog_is(state: str):
     return lambda items: diagnostic_values(items[-1][1]).get("watchdog") == state
 
@@ -101,12 +105,22 @@ def test_controller_restart_under_a_running_plant(launcher, observer):
     # The plant holds the last command for command_timeout, then θ̈ = clip(−d θ̇).
     states.wait_for(lambda items: items[-1][0] > killed + 2.0, timeout=10.0, processes=[plant])
     after = [(t, m) for t, m in states.items() if t > killed + COMMAND_TIMEOUT + 0.15]
-    t0, m0 = after[0]
-    t1, m1 = [(t, m) for t, m in after if t <= killed + 2.0][-1]
+    m0 = after[0][1]
+    m1 = [m for t, m in after if t <= killed + 2.0][-1]
     assert max(abs(v) for v in m0.velocity) > 0.01, "the test needs the joints moving"
+    # Timed by the plant's own stamps (its clock integrates the damping; arrival jitters): the
+    # end rate lies on the closed-form decay from the start rate, from both sides. The
+    # plant integrates v' = −d v in 1 ms steps (v_{n+1} = v_n (1 − d h): a rate 0.2 % above
+    # d, 1.3 % less at the end of these 1.65 s; 0.9868 measured) and stamps a sample up to
+    # one physics step from its integration time (exp(±2 d h): 0.8 %): within 2.5 %.
+    span = stamp(m1) - stamp(m0)
     for joint in (0, 1):
-        expected = _rest_decay(m0.velocity[joint], LIMITS[joint], t1 - t0)
-        assert abs(m1.velocity[joint]) <= 3.0 * expected + 1e-3, (joint, m0.velocity, m1.velocity)
+        expected = _rest_decay(m0.velocity[joint], LIMITS[joint], span)
+        late = abs(m1.velocity[joint])
+        assert expected / 1.025 - 1e-9 <= late <= expected * 1.025 + 1e-9, (
+            joint, m0.velocity[joint], late, expected, span)
+        print(f"joint {joint}: {m0.velocity[joint]:.6g} -> {late:.6g} rad/s over {span:.4f} s, "
+              f"closed form {expected:.6g} (ratio {late / expected:.5f})")
     assert count_lines(plant.stderr, f"no joint_acceleration_command for {COMMAND_TIMEOUT:g} s"
                                      f": bringing the joints to rest") >= 1
 

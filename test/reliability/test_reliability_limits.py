@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import time
 
+import numpy as np
 import pytest
 import ros_harness
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
@@ -124,13 +125,20 @@ def test_the_plant_clips_commands_and_stops_joints_at_their_angle_limits(launche
         observer.node.destroy_timer(timer)
     samples = [(t, m) for t, m in states.items() if t > start]
     # Clipped to the plant's limits: θ̇ grows at 2 and −5 rad/s² (from rest), not at ±100.
+    # Timed by the plant's stamps, not arrival (which jitters by tens of ms under load): θ̇ is
+    # exactly linear in the plant's time while the clipped command holds, so the fitted slope
+    # is the limit to within the stamp's offset from the integration time (one 1 ms physics
+    # step at each end over >= 0.1 s: 2 %) and a command the plant missed (held, so none).
     for joint, limit, end in ((0, 2.0, 0.2), (1, -5.0, 0.4)):
-        moving = [(t, m) for t, m in samples
+        moving = [m for _, m in samples
                   if m.velocity[joint] != 0.0 and abs(m.position[joint]) < 0.8 * end]
-        (t0, a), (t1, b) = moving[0], moving[-1]
-        assert t1 - t0 > 0.1, (joint, t1 - t0)
-        slope = (b.velocity[joint] - a.velocity[joint]) / (t1 - t0)
-        assert slope == pytest.approx(limit, rel=0.3), (joint, slope)
+        stamps = np.array([m.header.stamp.sec + 1e-9 * m.header.stamp.nanosec for m in moving])
+        rates = np.array([m.velocity[joint] for m in moving])
+        assert stamps[-1] - stamps[0] > 0.1, (joint, stamps[-1] - stamps[0])
+        slope = np.polyfit(stamps - stamps[0], rates, 1)[0]
+        print(f"joint {joint}: slope {slope:.5g} rad/s^2 over {stamps[-1] - stamps[0]:.3f} s "
+              f"({len(moving)} states)")
+        assert slope == pytest.approx(limit, rel=0.02), (joint, slope)
     # Never past the angle limits; at the end both joints sit on them.
     assert max(m.position[0] for _, m in samples) <= 0.2 + 1e-12
     assert min(m.position[1] for _, m in samples) >= -0.4 - 1e-12

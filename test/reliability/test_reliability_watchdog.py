@@ -44,6 +44,10 @@ def point(x: float) -> PointStamped:
     return msg
 
 
+def stamp(msg) -> float:
+    return msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec
+
+
 def _level(msg) -> int:
     level = msg.status[0].level
     return level[0] if isinstance(level, bytes) else int(level)
@@ -91,6 +95,17 @@ def _step_bounds(gain: np.ndarray, spans: np.ndarray, rates: np.ndarray,
                       theta2_max])
     spans = np.asarray(spans, dtype=float)[:, None]
     return spans * (2.0 * np.array(LIMITS) / BLEND + np.abs(gain) @ x_dot)
+
+
+def decay_rate(times, values, limit: float, floor: float = 1e-4) -> tuple[float, int]:
+    """λ of |value| ≈ A exp(−λ t) by least squares on log|value| over the samples below
+    0.95·``limit`` (where the clip does not hold) and above ``floor``; and how many."""
+    t = np.asarray(times, dtype=float)
+    v = np.abs(np.asarray(values, dtype=float))
+    keep = (v < 0.95 * limit) & (v > floor)
+    assert keep.sum() >= 20, (keep.sum(), v[:5])
+    slope = np.polyfit(t[keep] - t[keep][0], np.log(v[keep]), 1)[0]
+    return -float(slope), int(keep.sum())
 
 
 def _rest_decay(v0: float, limit: float, duration: float, damping: float = DAMPING) -> float:
@@ -180,6 +195,40 @@ def test_stale_input_gives_safe_mode_and_a_bumpless_resume(launcher, observer, l
         assert late <= 3.0 * expected + slack + 2e-3, (joint, early, late, expected, span)
     assert max(abs(v) for v in plant_states[0][1].velocity) > 0.02, "joints must be moving"
 
+    # The rest command against safe_mode_damping d itself: u = −d v̂, v̂ the rate
+    # dead-reckoned with the commands sent since the last joint state (v̂' = u).
+    # (From the diagnostics' report of safe mode on: before it, an LQ command may still
+    # come through.)
+    rest = [(t, m) for t, m in commands.items() if max(decay_from, t_safe) <= t <= t_on_request]
+    if lane == "zmp":
+        # Joint states flow: each command carries the stamp of the one it used, whose rate v
+        # the observer saw too. v̂ = v + u δ (δ: since that state arrived, one tick, 2 ms),
+        # so −u/v = d (1 − d δ): 1 % under d, more when a starved controller ticks late.
+        # The median over the window: from 0.85 d to 1.01 d (timing-free: a gain check).
+        by_stamp = {stamp(m): m.velocity for _, m in states.items()}
+        for joint in (0, 1):
+            ratios = [-m.data[joint] / by_stamp[_label_stamp(m)][joint] for _, m in rest
+                      if _label_stamp(m) in by_stamp
+                      and abs(by_stamp[_label_stamp(m)][joint]) > 1e-3
+                      and abs(m.data[joint]) < 0.95 * LIMITS[joint]]
+            assert len(ratios) >= 20, len(ratios)
+            gain_seen = float(np.median(ratios))
+            print(f"lane {lane}: safe-mode command {joint} = -{gain_seen:.4g} x rate "
+                  f"({len(ratios)} commands)")
+            assert 0.85 * DAMPING <= gain_seen <= 1.01 * DAMPING, (joint, gain_seen)
+    else:
+        # No joint states: u_{k+1} = u_k (1 − d Δ_k), so once below the limits |u| decays
+        # like exp(−d t) on the controller's clock (within 1 % of d for ticks up to 5 ms
+        # apart), timed here by arrival: 4.02 to 4.33 /s measured for d = 4 with two busy
+        # loops on the two cores (load average 14 to 17): 0.85 d to 1.2 d.
+        for joint in (0, 1):
+            rate, used = decay_rate([t for t, _ in rest], [m.data[joint] for _, m in rest],
+                                    LIMITS[joint])
+            print(f"lane {lane}: safe-mode command {joint} decays at {rate:.4g}/s "
+                  f"({used} commands)")
+            assert 0.85 * DAMPING <= rate <= 1.2 * DAMPING, (joint, rate, used)
+    # (The damping 13x weaker that the rest check above lets through fails both by 10x.)
+
     # Bumpless: no step across the resume larger than the blend allows for the time that
     # passed. The ticks of two received commands i, i+1 lie at most r[i+1] − σ[i] apart
     # (arrival r of the second, stamp σ of the joint state the first was computed from):
@@ -221,7 +270,11 @@ def test_stale_input_gives_safe_mode_and_a_bumpless_resume(launcher, observer, l
                   float(frozen["integrator_v"])])
     lq = np.clip(-gain @ x, -np.array(LIMITS), np.array(LIMITS))
     gap = np.abs(lq - before[-1])
-    typical = np.median(bounds, axis=0)
+    # One nominal step of the blend: the median spacing of the joint-state stamps (the
+    # sample timing, 2 ms) plus a control period; the spans above also hold the observer's
+    # lag, which on a starved machine (165 ms seen) says nothing about the controller.
+    nominal = float(np.median(np.diff(stamps[fresh]))) + 1.0 / RATE
+    typical = _step_bounds(gain, [nominal], rates, accelerations, theta2, error)[0]
     print(f"lane {lane}: worst step {worst} against {bound} (span {spans[worst_at] * 1e3:.1f} "
           f"ms), typical bound {typical}, gap {gap}, rates {rates}, spans max "
           f"{spans.max() * 1e3:.1f} ms, observer lag {lag * 1e3:.1f} ms")
