@@ -291,7 +291,11 @@ SCHEMA: tuple[ParamSpec, ...] = (
     _spec("safe_mode_damping", 4.0,
           "Safe mode command u = -safe_mode_damping * dtheta [1/s] (joints brought to rest)",
           (CONTROLLER,), min_value=0.0),
-    _spec("loop_mode", "timer", "'timer' (at control_rate_hz) or 'on_state' (each joint state)",
+    _spec("loop_mode", "timer",
+          "'timer' (at control_rate_hz) or 'on_state' (each joint state: a bare relay's latency, "
+          "but the loop then runs at the sensor's rate, which must equal control_rate_hz for "
+          "the discrete design, and without joint states safe mode ticks at only "
+          "4/state_timeout Hz; hence not the default)",
           (CONTROLLER,), choices=("timer", "on_state")),
     _spec("diagnostics_rate_hz", 2.0, "Diagnostics publishing rate [Hz]", (CONTROLLER,),
           min_value=0.0),
@@ -300,9 +304,9 @@ SCHEMA: tuple[ParamSpec, ...] = (
           "safe command to the LQ command over this time [s] (0: switch at once)",
           (CONTROLLER,), min_value=0.0),
     # Process: every node's main loop (zmp_balance.nodes.common.run); fixed after start.
-    _spec("executor", "single",
-          "rclpy executor: SingleThreadedExecutor or rclpy.experimental.EventsExecutor "
-          "(about half the CPU at 1 kHz; docs/performance.md)",
+    _spec("executor", "events",
+          "rclpy executor: 'events' (rclpy.experimental.EventsExecutor, about half the CPU of "
+          "'single' at 1 kHz; docs/performance.md) or 'single' (SingleThreadedExecutor)",
           _NODES, choices=("single", "events"), read_only=True),
     _spec("thread_priority", 0,
           "SCHED_FIFO priority 1..99 of the node's threads, 0: normal scheduling (needs root, "
