@@ -195,9 +195,9 @@ EVENTS_STOP_POLL = 0.1
 SIGINT/SIGTERM handler (which runs only between Python bytecodes) sees its turn."""
 
 
-def make_executor(kind: str = "single"):
-    """The ``executor`` parameter: ``single``, rclpy's SingleThreadedExecutor (the default),
-    or ``events``, rclpy.experimental.EventsExecutor (wait and dispatch in C++).
+def make_executor(kind: str = "events"):
+    """The ``executor`` parameter: ``events``, rclpy.experimental.EventsExecutor (wait and
+    dispatch in C++; the default), or ``single``, rclpy's SingleThreadedExecutor.
 
     Measured by ``python -m benchmarks`` (docs/performance.md): the controller at 1 kHz takes
     about half the CPU with ``events``. Its ``spin()`` is not usable here: it never returns to
