@@ -347,6 +347,16 @@ def _prepare(config: PlantConfig, mjcf: str | None = None) -> tuple[mujoco.MjMod
     return model, indices
 
 
+def _site_to_foot(s: list[float], r: list[float], x: float, y: float, z: float
+                  ) -> tuple[float, float, float]:
+    """Rᵀ S v for row-major 3x3 rotations S (world_R_site) and R (world_R_foot)."""
+    wx = s[0] * x + s[1] * y + s[2] * z
+    wy = s[3] * x + s[4] * y + s[5] * z
+    wz = s[6] * x + s[7] * y + s[8] * z
+    return (r[0] * wx + r[3] * wy + r[6] * wz, r[1] * wx + r[4] * wy + r[7] * wz,
+            r[2] * wx + r[5] * wy + r[8] * wz)
+
+
 class MujocoPlant(PlantEngine):
     """The two-link robot as rigid bodies in MuJoCo, its foot free on the floor."""
 
@@ -371,6 +381,18 @@ class MujocoPlant(PlantEngine):
         self.fallen = False
         self.fall_reason = ""
         self._cos_fall = math.cos(FALL_TILT)
+        # Views of mjData's fixed-size arrays, taken once: every ``d.qpos``-style attribute
+        # read builds a new numpy wrapper in the bindings, and those reads (~20 a step) cost
+        # more than the physics of this small model in the node, where the caches are cold.
+        # The views alias mjData's buffer (which never moves), so writes through
+        # ``plant.data`` show in them.
+        self._qpos, self._qvel, self._qacc_d = d.qpos, d.qvel, d.qacc
+        self._bias, self._passive, self._applied = d.qfrc_bias, d.qfrc_passive, d.qfrc_applied
+        self._warnings = d.warning.number
+        self._foot_xmat, self._foot_xpos = d.xmat[ix.foot_body], d.xpos[ix.foot_body]
+        self._site_xmat = d.site_xmat[ix.site]
+        self._sensordata = d.sensordata
+        self._subtree_com = d.subtree_com[0]
         self._limb_geoms = frozenset(g for g in range(m.ngeom) if m.geom_bodyid[g] != 0
                                      and m.geom_bodyid[g] not in ix.foot_bodies)
         theta1, theta2, dtheta1, dtheta2 = config.initial_state
@@ -449,14 +471,14 @@ class MujocoPlant(PlantEngine):
         qacc[av], qacc[wv] = a1, a2
         mujoco.mj_mulM(m, d, self._mq, qacc)
         mq = self._mq.tolist()
-        bias = d.qfrc_bias.tolist()
-        passive = d.qfrc_passive.tolist()  # a file's joint damping or springs
+        bias = self._bias.tolist()
+        passive = self._passive.tolist()  # a file's joint damping or springs
         lim1, lim2 = self._tau_limits
         t1 = mq[av] + bias[av] - passive[av]
         t2 = mq[wv] + bias[wv] - passive[wv]
         t1 = lim1 if t1 > lim1 else (-lim1 if t1 < -lim1 else t1)
         t2 = lim2 if t2 > lim2 else (-lim2 if t2 < -lim2 else t2)
-        applied = d.qfrc_applied
+        applied = self._applied
         if self._pushed:  # last step's push force is still in there
             applied[:] = 0.0
             self._pushed = False
@@ -480,27 +502,27 @@ class MujocoPlant(PlantEngine):
         self.steps += 1
         if self.fallen:
             return
-        d, ix = self.data, self._ix
-        qpos, qvel = d.qpos.tolist(), d.qvel.tolist()
+        ix = self._ix
+        qpos, qvel = self._qpos.tolist(), self._qvel.tolist()
         before = (qpos[ix.ankle_q], qpos[ix.waist_q], qvel[ix.ankle_v], qvel[ix.waist_v])
         a1, a2 = self.acceleration(before[2], before[3])
         self._physics(a1, a2)
         # MuJoCo checks every qpos/qvel/qacc itself: on a NaN or |x| > 1e10 it warns and
         # resets the state silently. A warning here is a blow-up, never a reset to go on from.
-        counts = d.warning.number.tolist()
+        counts = self._warnings.tolist()
         if counts[_BADQPOS] or counts[_BADQVEL] or counts[_BADQACC]:
             names = [mujoco.mjtWarning(w).name for w in _DIVERGENCE_WARNINGS if counts[w]]
-            d.warning.number[:] = 0
+            self._warnings[:] = 0
             raise PlantDivergedError(
                 f"mujoco diverged at t = {self.time:.4f} s: {', '.join(names)} (the state went "
                 f"non-finite or huge; try a higher physics_rate_hz or lower torque limits)")
-        qpos, qvel = d.qpos.tolist(), d.qvel.tolist()
+        qpos, qvel = self._qpos.tolist(), self._qvel.tolist()
         if not (math.isfinite(qpos[ix.ankle_q]) and math.isfinite(qpos[ix.waist_q])
                 and math.isfinite(qvel[ix.ankle_v]) and math.isfinite(qvel[ix.waist_v])):
             raise PlantDivergedError(f"mujoco diverged at t = {self.time:.4f} s: "
                                      f"non-finite joint state")
         self.force_state = before
-        qacc = d.qacc.tolist()
+        qacc = self._qacc_d.tolist()
         self.a = (qacc[ix.ankle_v], qacc[ix.waist_v])
         self._fresh = False
         self._check_fall()
@@ -509,21 +531,22 @@ class MujocoPlant(PlantEngine):
 
     def _com_x(self) -> float:
         """x of the whole robot's centre of mass in the floor frame [m]."""
-        return float(self.data.subtree_com[0][0])
+        return float(self._subtree_com[0])
 
     def _check_fall(self) -> None:
         """Fallen: the sole tilted past FALL_TILT, or a geom of another body touches the floor
         (cheap enough for every step; the sensors are worked out only when sampled)."""
         d, ix = self.data, self._ix
-        if d.xmat[ix.foot_body][8] < self._cos_fall:
+        if self._foot_xmat[8] < self._cos_fall:
             self.fallen = True
             self.fall_reason = f"sole tilted more than {math.degrees(FALL_TILT):.0f} deg"
         elif d.ncon:
             floor, limbs = ix.floor_geom, self._limb_geoms
             contacts = d.contact
-            for (g1, g2), adr in zip(contacts.geom.tolist(), contacts.efc_address.tolist(),
-                                     strict=True):
-                if adr >= 0 and ((g1 == floor and g2 in limbs) or (g2 == floor and g1 in limbs)):
+            # The geoms first: the efc addresses only for a limb on the floor (rare).
+            for k, (g1, g2) in enumerate(contacts.geom.tolist()):
+                if ((g1 == floor and g2 in limbs) or (g2 == floor and g1 in limbs)) \
+                        and contacts.efc_address[k] >= 0:
                     self.fallen = True
                     self.fall_reason = "a body other than the foot touches the floor"
                     break
@@ -559,17 +582,16 @@ class MujocoPlant(PlantEngine):
         self._normal = total
         if total > CONTACT_FORCE:
             self._cop = moment / total - self._origin_x
-        rotation = d.xmat[ix.foot_body]
-        self._tilt = math.acos(max(-1.0, min(1.0, float(rotation[8]))))
-        # Site (sensor) axes -> foot axes, force and torque as rows in one product:
-        # f_foot = Rᵀ S f_site, i.e. rows f_siteᵀ (Sᵀ R).
-        sensor = d.sensordata
+        r = self._foot_xmat.tolist()  # world_R_foot, row-major
+        self._tilt = math.acos(max(-1.0, min(1.0, r[8])))
+        # Site (sensor) axes -> foot axes: f_foot = Rᵀ S f_site (S = world_R_site), in plain
+        # floats (a 3x3 product in numpy costs more than these 45 multiplications).
+        sensor = self._sensordata.tolist()
         f, t = ix.force_adr, ix.torque_adr
-        rows = (sensor[f:f + 6].reshape(2, 3) if t == f + 3
-                else np.stack((sensor[f:f + 3], sensor[t:t + 3])))
-        wrench = (rows @ (d.site_xmat[ix.site].reshape(3, 3).T @ rotation.reshape(3, 3)))
-        self._force, self._torque = (tuple(row) for row in wrench.tolist())
-        x, y = d.xpos[ix.foot_body][:2].tolist()
+        s = self._site_xmat.tolist()
+        self._force = _site_to_foot(s, r, sensor[f], sensor[f + 1], sensor[f + 2])
+        self._torque = _site_to_foot(s, r, sensor[t], sensor[t + 1], sensor[t + 2])
+        x, y = self._foot_xpos.tolist()[:2]
         self._slip = math.hypot(x - self._origin_x, y - self._origin_y)
 
     def cop(self) -> float:
@@ -584,9 +606,9 @@ class MujocoPlant(PlantEngine):
 
     def state(self) -> tuple[float, float, float, float]:
         """[θ1, θ2, θ̇1, θ̇2] now."""
-        d, ix = self.data, self._ix
-        return (float(d.qpos[ix.ankle_q]), float(d.qpos[ix.waist_q]),
-                float(d.qvel[ix.ankle_v]), float(d.qvel[ix.waist_v]))
+        ix = self._ix
+        qpos, qvel = self._qpos.tolist(), self._qvel.tolist()
+        return qpos[ix.ankle_q], qpos[ix.waist_q], qvel[ix.ankle_v], qvel[ix.waist_v]
 
     def at_support_edge(self, zmp: float | None = None) -> bool:
         """True while the CoP is on or past an end of the sole (relative to where the foot is
@@ -595,7 +617,7 @@ class MujocoPlant(PlantEngine):
         if self._normal <= CONTACT_FORCE:
             return True
         p = self._cop if zmp is None else zmp
-        shift = float(self.data.xpos[self._ix.foot_body][0] - self.origin[0])
+        shift = float(self._foot_xpos[0]) - self._origin_x
         return super().at_support_edge(p - shift)
 
     def sample(self) -> PlantSample:
