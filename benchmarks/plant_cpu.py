@@ -16,16 +16,20 @@ Two measurements:
   publishes fewer samples and so takes less CPU, which the per-sample figure corrects). The
   configurations run interleaved ``--repeats`` times (point_mass, mujoco, point_mass, ...)
   so drifting load from other work hits all alike; the ratio to the first configuration is
-  taken per repeat, and its median is reported.
+  taken per repeat, and its median is reported. The same CPU split by thread
+  (/proc/<pid>/task/*/stat): the main thread (rclpy's executor and the callbacks) and the
+  rest (DDS), per sample.
 * **Tick time** (``--tick``): the node's timer callback in-process (no executor, no DDS
   peer), ``time.perf_counter`` around 20 000 calls, per engine: what the callback itself
-  costs, apart from the executor and the middleware.
+  costs, apart from the executor and the middleware (caches hot: it runs alone).
 * **Executor thread** (``--spin``): the node spun by its SingleThreadedExecutor in this
   process for ``--duration`` s, in closed loop with the controller (a separate process); CPU
   of the executor's thread alone (getrusage RUSAGE_THREAD), per engine, and for the point
   mass also with the command taken by its own callback (``callback``: one more executor
   wake-up per command) instead of by the tick: what the node's Python costs, without the
-  middleware's threads.
+  middleware's threads; and of that, the CPU of the tick callback itself, of the engine's
+  ``advance_to`` (the physics steps) and of its ``sample`` (time.thread_time around each):
+  the tick with the caches the executor and DDS leave it, unlike ``--tick``.
 
 ``--variant NAME:PARAM=VALUE,...`` (repeatable) sets plant parameters per configuration
 (e.g. ``single:executor=single --variant events:executor=events``). ``--tree NAME=DIR``
@@ -105,6 +109,20 @@ class SampleCounter:
         self._thread.join(timeout=2.0)
 
 
+def thread_cpu(pid: int) -> dict[str, tuple[str, float]]:
+    """utime + stime [s] of each thread of ``pid``: {tid: (name, seconds)}."""
+    out = {}
+    for task in Path(f"/proc/{pid}/task").iterdir():
+        try:
+            text = (task / "stat").read_text()
+        except OSError:  # the thread ended
+            continue
+        fields = text[text.rindex(")") + 2:].split()
+        out[task.name] = (text[text.index("(") + 1:text.rindex(")")],
+                          (int(fields[11]) + int(fields[12])) / loop.CLOCK_TICKS)
+    return out
+
+
 def run_once(engine: str, rate: float, duration: float, warmup: float, domain_id: int,
              repo: Path, log_dir: Path, extra: dict | None = None) -> dict:
     log_dir.mkdir(parents=True, exist_ok=True)
@@ -123,11 +141,14 @@ def run_once(engine: str, rate: float, duration: float, warmup: float, domain_id
         _wait_ready(plant, [controller])
         time.sleep(warmup)
         load = loop.loadavg()
-        n0, c0, p0, t0 = counter.count, loop.cpu_seconds(plant.process.pid), \
+        pid = plant.process.pid
+        threads0 = thread_cpu(pid)
+        n0, c0, p0, t0 = counter.count, loop.cpu_seconds(pid), \
             loop.cpu_seconds(controller.process.pid), time.monotonic()
         time.sleep(duration)
-        n1, c1, p1, t1 = counter.count, loop.cpu_seconds(plant.process.pid), \
+        n1, c1, p1, t1 = counter.count, loop.cpu_seconds(pid), \
             loop.cpu_seconds(controller.process.pid), time.monotonic()
+        threads1 = thread_cpu(pid)
         for p in (plant, controller):
             if not p.running:
                 raise RuntimeError(f"{p.node} died during the run: {p.stderr.strip()[-600:]}")
@@ -136,7 +157,12 @@ def run_once(engine: str, rate: float, duration: float, warmup: float, domain_id
                     if p.process is not None}
         counter.close()
     samples = n1 - n0
-    return {"engine": engine, "rate_hz": rate, "plant_cpu_percent": 100 * (c1 - c0) / (t1 - t0),
+    main = threads1.get(str(pid), ("", 0.0))[1] - threads0.get(str(pid), ("", 0.0))[1]
+    others = sum(cpu - threads0.get(tid, ("", 0.0))[1] for tid, (_, cpu) in threads1.items()
+                 if tid != str(pid))
+    per = 1e6 / samples if samples else float("nan")
+    return {"main_thread_us_per_sample": main * per, "other_threads_us_per_sample": others * per,
+            "engine": engine, "rate_hz": rate, "plant_cpu_percent": 100 * (c1 - c0) / (t1 - t0),
             "samples_per_s": samples / (t1 - t0),
             "plant_cpu_us_per_sample": 1e6 * (c1 - c0) / samples if samples else float("nan"),
             "controller_cpu_percent": 100 * (p1 - p0) / (t1 - t0), "loadavg": load,
@@ -201,6 +227,29 @@ def spin_cpu(engine: str, rate: float, duration: float, callback: bool = False,
     if callback and getattr(node, "_poll_commands", False):  # back in the wait set
         node._subscriptions.append(node._command_sub)
         node._poll_commands = False
+    plant = node._plant
+    spent = {"tick": 0, "advance": 0, "sample": 0, "ticks": 0}
+    tick, advance_to, sample = node._tick, plant.advance_to, plant.sample
+
+    def timed(key, function):
+        def call(*args):
+            start = time.thread_time_ns()
+            try:
+                return function(*args)
+            finally:
+                spent[key] += time.thread_time_ns() - start
+        return call
+
+    plant.advance_to, plant.sample = timed("advance", advance_to), timed("sample", sample)
+    timed_tick = timed("tick", tick)
+
+    def counted_tick() -> None:
+        spent["ticks"] += 1
+        timed_tick()
+
+    for timer in node.timers:
+        if timer.callback == tick:
+            timer.callback = counted_tick
     executor = SingleThreadedExecutor(context=context)
     executor.add_node(node)
     env = loop.benchmark_environment(domain_id, Path.cwd())
@@ -217,6 +266,7 @@ def spin_cpu(engine: str, rate: float, duration: float, callback: bool = False,
         while time.monotonic() < end:
             executor.spin_once(timeout_sec=0.1)
         steps0, commands0 = node._plant.steps, node._plant.commands
+        spent.update(tick=0, advance=0, sample=0, ticks=0)
         usage0, t0 = resource.getrusage(resource.RUSAGE_THREAD), time.monotonic()
         end = t0 + duration
         while time.monotonic() < end:
@@ -225,12 +275,18 @@ def spin_cpu(engine: str, rate: float, duration: float, callback: bool = False,
         wall = t1 - t0
         cpu = (usage1.ru_utime + usage1.ru_stime - usage0.ru_utime - usage0.ru_stime) / wall
         taken_by = "tick" if getattr(node, "_poll_commands", False) else "callback"
+        ticks = max(1, spent["ticks"])
         return {"engine": engine, "command": taken_by,
                 "executor_thread_cpu_percent": 100 * cpu,
                 "steps_per_s": (node._plant.steps - steps0) / wall,
                 "commands_per_s": (node._plant.commands - commands0) / wall,
                 "executor_thread_cpu_us_per_step": 1e6 * cpu * wall
                 / max(1, node._plant.steps - steps0),
+                "executor_thread_cpu_us_per_tick": 1e6 * cpu * wall / ticks,
+                "tick_cpu_us": spent["tick"] / 1e3 / ticks,
+                "advance_cpu_us": spent["advance"] / 1e3 / ticks,
+                "sample_cpu_us": spent["sample"] / 1e3 / ticks,
+                "steps_per_tick": (node._plant.steps - steps0) / ticks,
                 "loadavg": loop.loadavg()}
     finally:
         controller.stop(timeout=15.0)
@@ -263,7 +319,8 @@ def run(engines: list[str], rate: float, duration: float, repeats: int,
         mine = [r for r in rows if r["name"] == name]
         base = [r for r in rows if r["name"] == names[0]]
         entry = {}
-        for metric in ("plant_cpu_percent", "plant_cpu_us_per_sample", "samples_per_s"):
+        for metric in ("plant_cpu_percent", "plant_cpu_us_per_sample", "samples_per_s",
+                   "main_thread_us_per_sample", "other_threads_us_per_sample"):
             values = [r[metric] for r in mine]
             ratios = [a[metric] / b[metric] for a, b in zip(mine, base, strict=True)]
             entry[metric] = statistics.median(values)
@@ -279,7 +336,8 @@ def markdown(results: dict) -> str:
     lines = []
     if names:
         lines += [f"| plant | CPU % of a core | ratio to {names[0]} | CPU µs per sample | "
-                  f"ratio to {names[0]} | samples/s |", "| --- | --- | --- | --- | --- | --- |"]
+                  f"ratio to {names[0]} | main thread µs per sample | other threads µs per "
+                  f"sample | samples/s |", "| --- | --- | --- | --- | --- | --- | --- | --- |"]
         for name in names:
             s = results["summary"][name]
 
@@ -294,12 +352,17 @@ def markdown(results: dict) -> str:
             lines.append(f"| {name} | {cell('plant_cpu_percent', '.1f')} | "
                          f"{ratio('plant_cpu_percent')} | {cell('plant_cpu_us_per_sample', '.0f')}"
                          f" | {ratio('plant_cpu_us_per_sample')} | "
+                         f"{cell('main_thread_us_per_sample', '.0f')} | "
+                         f"{cell('other_threads_us_per_sample', '.0f')} | "
                          f"{results['summary'][name]['samples_per_s']:.0f} |")
     for r in results.get("spin", []):
         lines.append(f"\nexecutor thread ({r['engine']}, command taken by the {r['command']}): "
                      f"{r['executor_thread_cpu_percent']:.1f} % of a core, "
                      f"{r['executor_thread_cpu_us_per_step']:.0f} µs per physics step, "
-                     f"{r['steps_per_s']:.0f} steps/s, {r['commands_per_s']:.0f} commands/s, "
+                     f"{r['steps_per_s']:.0f} steps/s, {r['commands_per_s']:.0f} commands/s; "
+                     f"per tick {r['executor_thread_cpu_us_per_tick']:.0f} µs, of which the "
+                     f"tick {r['tick_cpu_us']:.0f} µs (advance_to {r['advance_cpu_us']:.0f}, "
+                     f"{r['steps_per_tick']:.2f} steps; sample {r['sample_cpu_us']:.0f}), "
                      f"load {r['loadavg'][0]:.2f}")
     for t in results.get("tick", []):
         lines.append(f"\ntick ({t['engine']}): mean {t['tick_mean_us']:.1f} µs, median "
