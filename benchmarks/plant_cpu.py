@@ -1,7 +1,8 @@
 """The plant simulator's CPU: each engine in closed loop with the controller, one run.
 
 Run: ``python -m benchmarks.plant_cpu [--engines point_mass mujoco] [--rate 1000]
-[--duration 10] [--repeats 3] [--tree NAME=DIR ...] [--tick] [--json FILE]`` from the
+[--duration 10] [--repeats 3] [--tree NAME=DIR ...] [--tick] [--spin] [--domain-id N]
+[--json FILE]`` from the
 repository root.
 
 Two measurements:
@@ -297,14 +298,15 @@ def spin_cpu(engine: str, rate: float, duration: float, callback: bool = False,
 
 def run(engines: list[str], rate: float, duration: float, repeats: int,
         trees: dict[str, Path], log_root: Path, warmup: float = 2.0, progress=None,
-        variants: dict[str, dict] | None = None) -> dict:
+        variants: dict[str, dict] | None = None, domain_ids: tuple[int, ...] = DOMAIN_IDS
+        ) -> dict:
     variants = variants or {"": {}}
     configurations = [(tree, engine, variant) for tree in trees for engine in engines
                       for variant in variants]
     names = [" ".join(part for part in (tree if len(trees) > 1 else "", engine, variant) if part)
              for tree, engine, variant in configurations]
     rows = []
-    domains = iter(DOMAIN_IDS * (1 + repeats * len(configurations) // len(DOMAIN_IDS)))
+    domains = iter(domain_ids * (1 + repeats * len(configurations) // len(domain_ids)))
     for repeat in range(repeats):
         for (tree, engine, variant), name in zip(configurations, names, strict=True):
             row = run_once(engine, rate, duration, warmup, next(domains), trees[tree],
@@ -395,6 +397,8 @@ def main(argv: list[str] | None = None) -> int:
                         help="also the executor thread's CPU in-process")
     parser.add_argument("--no-loop", action="store_true",
                         help="skip the process runs (only --tick / --spin)")
+    parser.add_argument("--domain-id", type=int, default=None,
+                        help="one ROS_DOMAIN_ID for every run (default: 80..89 in turn)")
     parser.add_argument("--log-dir", type=Path, default=Path("/tmp/zmp_plant_cpu"))
     parser.add_argument("--json", metavar="FILE")
     args = parser.parse_args(argv)
@@ -416,13 +420,17 @@ def main(argv: list[str] | None = None) -> int:
                 parsed = loop.parse_variant(text)
                 variants[parsed.name] = parsed.parameters
         results.update(run(args.engines, args.rate, args.duration, args.repeats, trees,
-                           args.log_dir, progress=progress, variants=variants))
+                           args.log_dir, progress=progress, variants=variants,
+                           domain_ids=DOMAIN_IDS if args.domain_id is None
+                           else (args.domain_id,)))
     if args.spin:
         results["spin"] = []
         for _ in range(args.repeats):  # interleaved, as the process runs
             for engine in args.engines:
                 for callback in ((False, True) if engine == "point_mass" else (False,)):
-                    results["spin"].append(spin_cpu(engine, args.rate, args.duration, callback))
+                    results["spin"].append(spin_cpu(
+                        engine, args.rate, args.duration, callback,
+                        DOMAIN_IDS[-1] if args.domain_id is None else args.domain_id))
     if args.tick:
         results["tick"] = [tick_time(e, args.rate) for e in args.engines]
     if args.json:
