@@ -16,8 +16,8 @@ Two measurements:
   ``joint_states`` message, counted by a subscriber in this process: a plant starved of CPU
   publishes fewer samples and so takes less CPU, which the per-sample figure corrects). The
   configurations run interleaved ``--repeats`` times (point_mass, mujoco, point_mass, ...)
-  so drifting load from other work hits all alike; the ratio to the first configuration is
-  taken per repeat, and its median is reported. The same CPU split by thread
+  so drifting load from other work hits all alike; the ratio to the first configuration (of
+  the same ``--tree``) is taken per repeat, and its median is reported. The same CPU split by thread
   (/proc/<pid>/task/*/stat): the main thread (rclpy's executor and the callbacks) and the
   rest (DDS), per sample.
 * **Tick time** (``--tick``): the node's timer callback in-process (no executor, no DDS
@@ -317,9 +317,14 @@ def run(engines: list[str], rate: float, duration: float, repeats: int,
             if progress:
                 progress(row)
     summary = {}
-    for name in names:
+    # The ratio is to the first configuration of the same tree: with --tree before/after,
+    # each tree's engines against its own point mass, as the target asks.
+    first: dict[str, str] = {}
+    for (tree, _, _), name in zip(configurations, names, strict=True):
+        first.setdefault(tree, name)
+    for (tree, _, _), name in zip(configurations, names, strict=True):
         mine = [r for r in rows if r["name"] == name]
-        base = [r for r in rows if r["name"] == names[0]]
+        base = [r for r in rows if r["name"] == first[tree]]
         entry = {}
         for metric in ("plant_cpu_percent", "plant_cpu_us_per_sample", "samples_per_s",
                    "main_thread_us_per_sample", "other_threads_us_per_sample"):
@@ -329,6 +334,7 @@ def run(engines: list[str], rate: float, duration: float, repeats: int,
             entry[metric + "_spread"] = [min(values), max(values)]
             entry[metric + "_ratio"] = statistics.median(ratios)
             entry[metric + "_ratio_spread"] = [min(ratios), max(ratios)]
+        entry["ratio_to"] = first[tree]
         summary[name] = entry
     return {"rows": rows, "summary": summary, "names": names}
 
@@ -337,8 +343,11 @@ def markdown(results: dict) -> str:
     names = results.get("names", [])
     lines = []
     if names:
-        lines += [f"| plant | CPU % of a core | ratio to {names[0]} | CPU µs per sample | "
-                  f"ratio to {names[0]} | main thread µs per sample | other threads µs per "
+        base = results["summary"][names[0]].get("ratio_to", names[0])
+        if any(results["summary"][n].get("ratio_to", base) != base for n in names):
+            base = "the tree's first"
+        lines += [f"| plant | CPU % of a core | ratio to {base} | CPU µs per sample | "
+                  f"ratio to {base} | main thread µs per sample | other threads µs per "
                   f"sample | samples/s |", "| --- | --- | --- | --- | --- | --- | --- | --- |"]
         for name in names:
             s = results["summary"][name]
