@@ -22,8 +22,9 @@ one period behind, and irregular arrival turns into a wavy setpoint.
 Each physics step h = 1/physics_rate_hz is split into ``substeps`` so that ω h_sub ≤ 0.05
 (the loop is stiff at 50 Hz); in each, θ̈ is the servo law at the midpoint state (predicted
 half a substep ahead), held (θ += h θ̇ + h²/2 θ̈, θ̇ += h θ̈): second order. A joint
-at a ``joint_position_limits`` end stops there. The ZMP is ``model.nonlinear_zmp`` (or
-``linear_zmp``) with the acceleration the servo produced. Command timeout: after
+at a ``joint_position_limits`` end stops there. The ZMP, the foot F/T wrench, pushes and noise
+are the point-mass engine's (:class:`~zmp_balance.plants.point_mass.PlantSimulator`), with the
+acceleration the servo produced. Command timeout: after
 ``command_timeout`` without a setpoint a position drive holds its last setpoint, a velocity
 drive ramps its setpoint to 0 (timeout_damping), an acceleration joint gets the base class's
 damping. Before the first setpoint a position drive holds the initial angle, a velocity drive
@@ -33,12 +34,10 @@ commands 0.
 from __future__ import annotations
 
 import math
-import random
 from dataclasses import dataclass
 
-from zmp_balance.control.model import linear_zmp, nonlinear_zmp
 from zmp_balance.params import ParameterError, PlantConfig
-from zmp_balance.plants.base import PlantEngine, PlantSample
+from zmp_balance.plants.point_mass import PlantSimulator
 
 __all__ = ["SERVO_INTERFACES", "ServoConfig", "ServoJointPlant", "servo_acceleration"]
 
@@ -131,17 +130,13 @@ class _Interpolator:
         self.duration = duration
 
 
-class ServoJointPlant(PlantEngine):
+class ServoJointPlant(PlantSimulator):
     """The two-mass robot of eq. (7) with servo joints; :meth:`command` takes setpoints."""
 
     def __init__(self, config: PlantConfig, servo: ServoConfig | None = None,
                  start_time: float = 0.0) -> None:
         super().__init__(config, start_time)
         self.servo = servo or ServoConfig()
-        self.theta1, self.theta2, self.dtheta1, self.dtheta2 = config.initial_state
-        self.a1 = self.a2 = 0.0
-        self._rng = random.Random(config.noise_seed)
-        self._nonlinear = config.zmp_model == "nonlinear"
         hold = self.servo.interface == "position"
         self._setpoints = [_Interpolator(self.theta1 if hold else 0.0, self.time),
                            _Interpolator(self.theta2 if hold else 0.0, self.time)]
@@ -172,16 +167,6 @@ class ServoJointPlant(PlantEngine):
         self._last_arrival = now
         self._last_command = now
         self.commands += 1
-        return True
-
-    def push(self, delta_dtheta1: float, delta_dtheta2: float) -> bool:
-        """Velocity impulse [rad/s] on the joints (an external push); False if not finite."""
-        if not (math.isfinite(delta_dtheta1) and math.isfinite(delta_dtheta2)):
-            return False
-        self.dtheta1 += delta_dtheta1
-        self.dtheta2 += delta_dtheta2
-        self._stop_at_limits()
-        self.pushes += 1
         return True
 
     def setpoint(self, at: float | None = None) -> tuple[float, float]:
@@ -240,44 +225,3 @@ class ServoJointPlant(PlantEngine):
             self._stop_at_limits()
         self.time += self.h
         self.steps += 1
-
-    def _stop_at_limits(self) -> None:
-        lo1, hi1, lo2, hi2 = self.config.joint_position_limits
-        if self.theta1 >= hi1:
-            self.theta1, self.dtheta1 = hi1, min(self.dtheta1, 0.0)
-        elif self.theta1 <= lo1:
-            self.theta1, self.dtheta1 = lo1, max(self.dtheta1, 0.0)
-        if self.theta2 >= hi2:
-            self.theta2, self.dtheta2 = hi2, min(self.dtheta2, 0.0)
-        elif self.theta2 <= lo2:
-            self.theta2, self.dtheta2 = lo2, max(self.dtheta2, 0.0)
-
-    # -- outputs -------------------------------------------------------------------------
-
-    def zmp(self) -> float:
-        """True ZMP [m] with the acceleration the servos produce in the last substep."""
-        robot = self.config.robot
-        if self._nonlinear:
-            return nonlinear_zmp(robot, self.theta1, self.theta2, self.dtheta1, self.dtheta2,
-                                 self.a1, self.a2)
-        return linear_zmp(robot, self.theta1, self.theta2, self.a1, self.a2)
-
-    def at_support_edge(self, zmp: float | None = None) -> bool:
-        return super().at_support_edge(self.zmp() if zmp is None else zmp)
-
-    def sample(self) -> PlantSample:
-        """What the sensors report now (seeded noise on angles, rates and ZMP)."""
-        cfg = self.config
-        p = self.zmp()
-        gauss = self._rng.gauss
-        sp, sv, sz = cfg.joint_position_std, cfg.joint_velocity_std, cfg.zmp_std
-        return PlantSample(
-            theta1=self.theta1 + (gauss(0.0, sp) if sp else 0.0),
-            theta2=self.theta2 + (gauss(0.0, sp) if sp else 0.0),
-            dtheta1=self.dtheta1 + (gauss(0.0, sv) if sv else 0.0),
-            dtheta2=self.dtheta2 + (gauss(0.0, sv) if sv else 0.0),
-            zmp=p + (gauss(0.0, sz) if sz else 0.0),
-            zmp_true=p,
-            at_support_edge=self.at_support_edge(p),
-            commanded=not self.timed_out(),
-        )

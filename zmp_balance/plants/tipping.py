@@ -144,18 +144,7 @@ class TippingPlant(PlantSimulator):
         self.max_tilt = max(self.max_tilt, abs(self.phi))
         if abs(self.phi) > self.fall_tilt:
             self.fallen = True
-        self._clamp_joints()
-
-    def _clamp_joints(self) -> None:
-        lo1, hi1, lo2, hi2 = self.config.joint_position_limits
-        if self.theta1 >= hi1:
-            self.theta1, self.dtheta1 = hi1, min(self.dtheta1, 0.0)
-        elif self.theta1 <= lo1:
-            self.theta1, self.dtheta1 = lo1, max(self.dtheta1, 0.0)
-        if self.theta2 >= hi2:
-            self.theta2, self.dtheta2 = hi2, min(self.dtheta2, 0.0)
-        elif self.theta2 <= lo2:
-            self.theta2, self.dtheta2 = lo2, max(self.dtheta2, 0.0)
+        self._stop_at_limits()
 
     def push(self, delta_dtheta1: float, delta_dtheta2: float) -> bool:
         """Velocity impulse on the joints [rad/s]; False (ignored) if not finite or fallen."""
@@ -163,7 +152,7 @@ class TippingPlant(PlantSimulator):
             return False
         self.dtheta1 += delta_dtheta1
         self.dtheta2 += delta_dtheta2
-        self._clamp_joints()
+        self._stop_at_limits()
         self.pushes += 1
         return True
 
