@@ -337,9 +337,12 @@ def test_zmp_analysis_gives_the_one_line_and_status_2(tmp_path, capsys):
 
     params = tmp_path / "huge.yaml"
     params.write_text("controller:\n  ros__parameters:\n    robot:\n      l1: 1.0e+154\n")
-    for command in (["design", "--params", str(params)],
-                    ["zeros", "--model", "two-mass", "--l1", "1e154"]):
+    # --params goes through the schema; --l1 meets the CLI's own physical bound first.
+    for command, message in (
+            (["design", "--params", str(params)], "parameter 'robot.l1' = 1e+154: out of scale"),
+            (["zeros", "--model", "two-mass", "--l1", "1e154"],
+             "argument --l1: '1e154' is above the bound 100 m")):
         assert main(command) == 2, command
         err = capsys.readouterr().err
         assert err.count("\n") == 1 and "Traceback" not in err, err
-        assert "parameter 'robot.l1' = 1e+154: out of scale" in err, err
+        assert message in err, err
