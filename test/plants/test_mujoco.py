@@ -509,3 +509,35 @@ def test_the_rods_model_spreads_each_mass_along_its_link(l2):
     assert sorted(m.body_inertia[upper]) == pytest.approx(
         sorted([M2 * 0.03**2 / 2, *[M2 * (3 * 0.03**2 + l2**2) / 12] * 2]))
     assert plant.sample().force[2] == pytest.approx((M1 + M2) * G, rel=1e-6)
+
+
+def test_the_ft_sensor_reads_in_the_foot_axes_while_the_foot_is_tilted():
+    """Newton on the foot, from MuJoCo's contact forces (not the sensor): the foot passes the
+    robot above F = F_contact + m_f g − m_f a_f, read in the foot's axes. At rest the axes
+    coincide; only a tilted foot tells foot axes from world or site axes."""
+    plant = make(**{"joint_position_limits": [-0.5, 0.5, -1.5, 1.5]})
+    plant.command(0.0, 0.0, plant.time)
+    plant.push(0.3, 0.0)  # the slow lean of the toe-tip test
+    model, data = plant.model, plant.data
+    foot = model.geom("sole").bodyid[0]
+    for _ in range(4000):
+        plant.step()
+        s = plant.sample()
+        if s.foot.tilt > math.radians(8.0) or s.foot.fallen:
+            break
+    assert not s.foot.fallen and s.foot.tilt > math.radians(8.0)
+    contact = np.zeros(3)
+    floor = model.geom("floor").id
+    wrench = np.zeros(6)
+    for i in range(data.ncon):
+        c = data.contact[i]
+        if foot not in (model.geom_bodyid[c.geom1], model.geom_bodyid[c.geom2]):
+            continue
+        mujoco.mj_contactForce(model, data, i, wrench)
+        on_second = c.frame.reshape(3, 3).T @ wrench[:3]  # world axes, on geom2
+        contact += on_second if c.geom1 == floor else -on_second
+    R = data.xmat[foot].reshape(3, 3)  # world_R_foot
+    passed = contact + FOOT * np.array([0.0, 0.0, -G])  # the foot's own acceleration: < 2 N
+    assert np.array(s.force) == pytest.approx(R.T @ passed, abs=3.0)
+    # A reading in world axes would differ by about |F| sin(8°) ~ 100 N in x.
+    assert abs((R.T @ passed)[0] - passed[0]) > 50.0
