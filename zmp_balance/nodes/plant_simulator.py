@@ -187,20 +187,6 @@ def _pose_slot(part: str, axis: str):
     return set_slot
 
 
-def _free_body(plant: Any) -> tuple[int | None, tuple[float, float]]:
-    """The MuJoCo body on the free joint (the foot) and the xy of ``frame_id``'s origin in
-    MuJoCo's world (the engine's ``origin``: the sole origin after settling)."""
-    import mujoco
-
-    model = getattr(plant, "model", None)
-    if model is None:
-        return None, (0.0, 0.0)
-    free = [j for j in range(model.njnt) if model.jnt_type[j] == mujoco.mjtJoint.mjJNT_FREE]
-    origin = getattr(plant, "origin", (0.0, 0.0))
-    return (int(model.jnt_bodyid[free[0]]) if free else None,
-            (float(origin[0]), float(origin[1])))
-
-
 def _set_zmp(msg: PointStamped, value: float) -> None:
     msg.point.x = value
 
@@ -250,10 +236,8 @@ class PlantSimulatorNode(Node):
         wrench.header.frame_id = config.wrench_frame_id
         self._wrench = CdrTemplate(wrench, [_wrench_slot(part, axis) for part in
                                             ("force", "torque") for axis in "xyz"])
-        self._foot_pose = self._foot_body = None
-        if config.engine == "mujoco":
-            self._foot_body, self._foot_origin = _free_body(self._plant)
-        if self._foot_body is not None:
+        self._foot_pose = None
+        if hasattr(self._plant, "foot_pose"):  # an engine whose foot moves (mujoco)
             pose = PoseStamped()
             pose.header.frame_id = config.frame_id
             self._foot_pose = CdrTemplate(pose, [_pose_slot(part, axis) for part, axis in (
@@ -437,12 +421,7 @@ class PlantSimulatorNode(Node):
                     f"bringing the joints to rest")
 
     def _publish_foot_pose(self, sec: int, nanosec: int) -> None:
-        data, body = self._plant.data, self._foot_body
-        x, y, z = data.xpos[body]
-        w, qx, qy, qz = data.xquat[body]
-        ox, oy = self._foot_origin
-        values = (float(x) - ox, float(y) - oy, float(z), float(w), float(qx), float(qy),
-                  float(qz))
+        values = self._plant.foot_pose()
         if math.isfinite(sum(values)):
             self._pose_pub.publish(self._foot_pose.pack(sec, nanosec, values))
 

@@ -610,6 +610,13 @@ class MujocoPlant(PlantEngine):
         qpos, qvel = self._qpos.tolist(), self._qvel.tolist()
         return qpos[ix.ankle_q], qpos[ix.waist_q], qvel[ix.ankle_v], qvel[ix.waist_v]
 
+    def foot_pose(self) -> tuple[float, float, float, float, float, float, float]:
+        """The foot body's pose in the plant's frame (the initial sole origin on the floor):
+        position x, y, z [m] and orientation quaternion w, x, y, z."""
+        x, y, z = self._foot_xpos.tolist()
+        w, qx, qy, qz = self.data.xquat[self._ix.foot_body].tolist()
+        return (x - self._origin_x, y - self._origin_y, z, w, qx, qy, qz)
+
     def at_support_edge(self, zmp: float | None = None) -> bool:
         """True while the CoP is on or past an end of the sole (relative to where the foot is
         now), or the foot is off the floor."""
