@@ -148,13 +148,7 @@ class TippingPlant(PlantSimulator):
 
     def push(self, delta_dtheta1: float, delta_dtheta2: float) -> bool:
         """Velocity impulse on the joints [rad/s]; False (ignored) if not finite or fallen."""
-        if self.fallen or not (math.isfinite(delta_dtheta1) and math.isfinite(delta_dtheta2)):
-            return False
-        self.dtheta1 += delta_dtheta1
-        self.dtheta2 += delta_dtheta2
-        self._stop_at_limits()
-        self.pushes += 1
-        return True
+        return not self.fallen and super().push(delta_dtheta1, delta_dtheta2)
 
     # -- outputs --------------------------------------------------------------------------
 
