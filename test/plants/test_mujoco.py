@@ -86,16 +86,22 @@ def test_at_rest_the_sensor_carries_the_weight_above_it_and_the_cop_is_under_the
     assert py == pytest.approx(0.0, abs=1e-9)
 
 
-def test_a_commanded_acceleration_is_achieved_with_the_foot_down():
-    plant = make()
-    plant.command(0.3, -0.5, plant.time)
+def achieved_acceleration(plant: MujocoPlant, command: tuple[float, float]) -> list[float]:
+    """The joint accelerations the plant achieves under ``command``: the finite difference of
+    the joint rates over 0.3 s, after 0.1 s to get going."""
+    plant.command(*command, plant.time)
     for _ in range(100):
         plant.step()
     v1, t1 = plant.state()[2:], plant.time
     for _ in range(300):
         plant.step()
     v2, t2 = plant.state()[2:], plant.time
-    achieved = [(b - a) / (t2 - t1) for a, b in zip(v1, v2, strict=True)]
+    return [(b - a) / (t2 - t1) for a, b in zip(v1, v2, strict=True)]
+
+
+def test_a_commanded_acceleration_is_achieved_with_the_foot_down():
+    plant = make()
+    achieved = achieved_acceleration(plant, (0.3, -0.5))
     # The sole's contact compliance lets the foot pitch a little (~1e-4 rad): 1 % of the command.
     assert achieved == pytest.approx([0.3, -0.5], abs=3e-3)
     foot = plant.sample().foot
@@ -483,14 +489,7 @@ def test_joint_damping_and_actuators_in_a_file_do_not_change_the_achieved_accele
     path.write_text(text)
     plant = make(**{"mujoco.model_file": str(path)})
     assert plant.model.dof_damping[plant._ix.ankle_v] == 20.0 and plant.model.nu == 1
-    plant.command(0.3, -0.5, plant.time)
-    for _ in range(100):
-        plant.step()
-    v1, t1 = plant.state()[2:], plant.time
-    for _ in range(300):
-        plant.step()
-    v2, t2 = plant.state()[2:], plant.time
-    achieved = [(b - a) / (t2 - t1) for a, b in zip(v1, v2, strict=True)]
+    achieved = achieved_acceleration(plant, (0.3, -0.5))
     assert achieved == pytest.approx([0.3, -0.5], abs=3e-3)
 
 
