@@ -354,6 +354,26 @@ class Observer:
         self._thread.join(timeout=5.0)
 
 
+def stamp(msg: Any) -> float:
+    """A stamped message's header stamp in seconds."""
+    return msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec
+
+
+def stamp_key(msg: Any) -> tuple[int, int]:
+    """A stamped message's header stamp, exactly (to pair messages of one tick)."""
+    return msg.header.stamp.sec, msg.header.stamp.nanosec
+
+
+def point(x: float, frame_id: str = "base_footprint") -> Any:
+    """A geometry_msgs/PointStamped at ``x`` (a ZMP reference or measurement)."""
+    from geometry_msgs.msg import PointStamped
+
+    msg = PointStamped()
+    msg.header.frame_id = frame_id
+    msg.point.x = x
+    return msg
+
+
 def diagnostic_values(msg: Any) -> dict[str, str]:
     """key → value of the first status of a DiagnosticArray."""
     return {kv.key: kv.value for kv in msg.status[0].values} if msg.status else {}

@@ -12,6 +12,7 @@ import ros_harness
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PointStamped, WrenchStamped
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+from ros_harness import stamp, stamp_key
 from std_msgs.msg import Bool, Float64
 
 from zmp_balance.control.wrench import zmp_from_wrench
@@ -25,14 +26,6 @@ RATE = 250.0
 WEIGHT = (30.0 + 40.0) * 9.81  # config/zmp_balance.yaml: m1 + m2, g
 LATCHED = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
                      durability=DurabilityPolicy.TRANSIENT_LOCAL)
-
-
-def stamp_s(msg) -> float:
-    return msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec
-
-
-def key(msg) -> tuple[int, int]:
-    return msg.header.stamp.sec, msg.header.stamp.nanosec
 
 
 def foot_status(msg: DiagnosticArray) -> dict[str, str] | None:
@@ -64,10 +57,10 @@ def test_point_mass_wrench_gives_the_measured_zmp_sample_for_sample(launcher, ob
     msg.point.x = 0.1
     reference.publish(msg)
     zmp.wait_for(lambda items: items[-1][0] > t0 + 2.0, processes=live, what="2 s of the step")
-    by_stamp = {key(m): m.point.x for _, m in zmp.items()}
+    by_stamp = {stamp_key(m): m.point.x for _, m in zmp.items()}
     pairs = [(zmp_from_wrench((m.wrench.force.x, m.wrench.force.y, m.wrench.force.z),
                               (m.wrench.torque.x, m.wrench.torque.y, m.wrench.torque.z))[0],
-              by_stamp[key(m)]) for _, m in wrenches.items() if key(m) in by_stamp]
+              by_stamp[stamp_key(m)]) for _, m in wrenches.items() if stamp_key(m) in by_stamp]
     # Matched by stamp; a loaded observer drops some samples (best effort), not the test.
     assert len(pairs) > 0.4 * RATE
     moving = [p for p in pairs if abs(p[1]) > 0.01]
@@ -76,7 +69,7 @@ def test_point_mass_wrench_gives_the_measured_zmp_sample_for_sample(launcher, ob
     # At the publish rate: one wrench per zmp/measured sample (the same ticks), and the ticks
     # near the timer's rate (a starved timer skips some on a busy machine: loosely).
     assert len(pairs) >= 0.95 * min(wrenches.count, zmp.count)
-    stamps = sorted(stamp_s(m) for _, m in wrenches.items())
+    stamps = sorted(stamp(m) for _, m in wrenches.items())
     rate = (len(stamps) - 1) / (stamps[-1] - stamps[0])
     assert 0.5 * RATE < rate < 1.05 * RATE
 

@@ -14,7 +14,7 @@ import ros_harness
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from geometry_msgs.msg import PointStamped, PoseStamped, WrenchStamped
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
-from ros_harness import diagnostic_values
+from ros_harness import diagnostic_values, stamp, stamp_key
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Bool, Float64
 
@@ -31,14 +31,6 @@ MUJOCO = {"engine": "mujoco"}
 LATCHED = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
                      durability=DurabilityPolicy.TRANSIENT_LOCAL)
 ENV = {"MUJOCO_GL": "egl"}
-
-
-def stamp(msg) -> float:
-    return msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec
-
-
-def key(msg) -> tuple[int, int]:
-    return msg.header.stamp.sec, msg.header.stamp.nanosec
 
 
 def wrench_zmp(msg: WrenchStamped) -> float:
@@ -125,9 +117,9 @@ def test_the_controller_takes_the_mujoco_robot_through_the_step(launcher, observ
 
     # foot/wrench, sample for sample (same stamp), gives the CoP of zmp/measured within 1 mm
     # (the F/T sensor sits above the 0.2 kg foot; the foot has not moved: slip < 5 mm above).
-    by_stamp = {key(m): m.point.x for _, m in zmp.items()}
-    pairs = [(wrench_zmp(m), by_stamp[key(m)]) for _, m in topics["wrenches"].items()
-             if key(m) in by_stamp]
+    by_stamp = {stamp_key(m): m.point.x for _, m in zmp.items()}
+    pairs = [(wrench_zmp(m), by_stamp[stamp_key(m)]) for _, m in topics["wrenches"].items()
+             if stamp_key(m) in by_stamp]
     assert len(pairs) > 200
     assert max(p for _, p in pairs) > 0.09  # the pairs span the step
     assert max(abs(a - b) for a, b in pairs) < 1e-3

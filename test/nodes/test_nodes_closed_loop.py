@@ -12,7 +12,7 @@ import ros_harness
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PointStamped
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
-from ros_harness import ALTERNATE_CONFIG, CONFIG, diagnostic_values, parse_gain
+from ros_harness import ALTERNATE_CONFIG, CONFIG, diagnostic_values, parse_gain, point, stamp
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Bool, Float64MultiArray
 from std_srvs.srv import Trigger
@@ -36,17 +36,6 @@ def expected_gain(path, **overrides) -> np.ndarray:
     values.update(overrides)
     config = ControllerConfig.from_parameters(values)
     return two_mass_servo_design(config.robot, config.weights, config.control_rate_hz).K
-
-
-def stamp(msg) -> float:
-    return msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec
-
-
-def reference_message(x: float) -> PointStamped:
-    msg = PointStamped()
-    msg.header.frame_id = "base_footprint"
-    msg.point.x = x
-    return msg
 
 
 def test_closed_loop_tracks_a_step_from_the_setpoint_node(launcher, observer):
@@ -181,7 +170,7 @@ def test_two_robots_in_two_namespaces_do_not_talk_to_each_other(launcher, observ
         observer.wait_for_subscribers(f"{ns}/zmp/reference", processes=processes)
     t_ref = time.monotonic()
     timer = observer.node.create_timer(
-        0.1, lambda: [publishers[ns].publish(reference_message(x)) for ns, x in targets.items()])
+        0.1, lambda: [publishers[ns].publish(point(x)) for ns, x in targets.items()])
     try:
         for ns in targets:
             zmp[ns].wait_for(lambda items: items[-1][0] > t_ref + 5.5, timeout=15.0,

@@ -13,7 +13,7 @@ import ros_harness
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PointStamped
 from reliability_support import assert_commands_safe, count_lines, wait_settled
-from ros_harness import diagnostic_values
+from ros_harness import diagnostic_values, point, stamp
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 
@@ -26,17 +26,6 @@ STEP = 0.1
 COMMAND_TIMEOUT = 0.2
 TIMEOUT_DAMPING = 4.0
 LIMITS = (10.0, 30.0)
-
-
-def point(x: float) -> PointStamped:
-    msg = PointStamped()
-    msg.header.frame_id = "base_footprint"
-    msg.point.x = x
-    return msg
-
-
-def stamp(msg) -> float:
-    return msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec
 
 
 def watchdog_is(state: str):

@@ -19,7 +19,7 @@ from reliability_support import (
     start_relay,
     wait_settled,
 )
-from ros_harness import diagnostic_values
+from ros_harness import diagnostic_values, point
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 
@@ -34,13 +34,6 @@ NAMES = ["ankle_pitch", "waist_pitch"]
 STEP = 0.1
 SUPPORT = (-0.05, 0.2)
 MARGIN = 0.01
-
-
-def point(x: float) -> PointStamped:
-    msg = PointStamped()
-    msg.header.frame_id = "base_footprint"
-    msg.point.x = x
-    return msg
 
 
 def joint_state(names, positions, velocities) -> JointState:

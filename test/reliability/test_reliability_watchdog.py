@@ -21,7 +21,7 @@ from reliability_support import (
     set_forwarding,
     start_relay,
 )
-from ros_harness import diagnostic_values, parse_gain
+from ros_harness import diagnostic_values, parse_gain, point, stamp
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 
@@ -35,17 +35,6 @@ BLEND = 0.5
 DAMPING = 4.0
 RATE = 500.0
 DIAG_PERIOD = 0.1
-
-
-def point(x: float) -> PointStamped:
-    msg = PointStamped()
-    msg.header.frame_id = "base_footprint"
-    msg.point.x = x
-    return msg
-
-
-def stamp(msg) -> float:
-    return msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec
 
 
 def _level(msg) -> int:
