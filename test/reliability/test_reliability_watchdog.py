@@ -159,11 +159,22 @@ def test_stale_input_gives_safe_mode_and_a_bumpless_resume(launcher, observer, l
     assert any(diagnostic_values(m).get("watchdog") == "resuming"
                for t, m in resumed if t > t_on_request)
 
-    # Integrators frozen in safe mode: every safe-mode report shows the same z and v.
-    in_safe = [diagnostic_values(m) for t, m in resumed
-               if t_safe <= t < t_on_request and diagnostic_values(m)["watchdog"] == "safe"]
-    assert len(in_safe) >= 5
-    assert len({(v["integrator_z"], v["integrator_v"]) for v in in_safe}) == 1, in_safe
+    # Integrators frozen in safe mode: every report of one safe-mode episode (one value of
+    # safe_mode_entries) shows the same z and v. Grouped by episode: a controller starved past
+    # state_timeout on a loaded machine has a short episode of its own, and the LQ law rightly
+    # moves the integrators between the two.
+    episodes: dict[str, set] = {}
+    for t, m in resumed:
+        v = diagnostic_values(m)
+        if t_safe <= t < t_on_request and v["watchdog"] == "safe":
+            episodes.setdefault(v["safe_mode_entries"], set()).add(
+                (v["integrator_z"], v["integrator_v"]))
+    assert episodes, "no safe-mode report"
+    assert all(len(pairs) == 1 for pairs in episodes.values()), episodes
+    outage = [v for t, m in resumed if t_safe <= t < t_on_request
+              and (v := diagnostic_values(m))["watchdog"] == "safe"
+              and v["safe_mode_entries"] == max(episodes, key=int)]
+    assert len(outage) >= 5, outage  # the 1.5 s outage itself: 15 reports at 10 Hz
 
     # Joints brought to rest: θ̈ = clip(−d θ̇) (dead-reckoned when the joint states are
     # missing) makes each plant rate decay like v' = clip(−d v, ±lim): linearly while the
@@ -254,7 +265,7 @@ def test_stale_input_gives_safe_mode_and_a_bumpless_resume(launcher, observer, l
     # (the last command before the request, however long a loaded machine held it back)
     before = [list(m.data) for t, m in commands.items() if t < t_on_request]
     state = [m for t, m in states.items() if t <= t_on_request][-1]
-    frozen = in_safe[-1]
+    frozen = outage[-1]
     x = np.array([*state.position, *state.velocity, float(frozen["integrator_z"]),
                   float(frozen["integrator_v"])])
     lq = np.clip(-gain @ x, -np.array(LIMITS), np.array(LIMITS))
