@@ -30,6 +30,16 @@
     resume_blend_time: 0.2      # blend from the safe command back to the LQ command [s]
     reference_margin: 0.01      # references clamped to support_interval shrunk by this [m]
     diagnostics_rate_hz: 2.0    # diagnostics publishing rate [Hz]
+    # Support-aware balance (docs/support_constraints.md).
+    balance_mode: lq            # 'lq' (the LQ servo) or 'mpc' (LQ + ZMP-constrained MPC; design discrete)
+    mpc:
+      zmp_margin: 0.01          # predicted ZMP kept inside support_interval shrunk by this [m]
+      horizon: 1.2              # prediction over which the constraints are checked [s]
+      blocks: [0.002, 0.004, 0.008, 0.016, 0.03, 0.05, 0.08, 0.12, 0.2, 0.3]   # correction held over these [s]
+      joint_bounds: [-0.3, 0.3, -0.7, 0.7]    # [theta1 min, max, theta2 min, max] the prediction keeps [rad]
+      time_budget: 0.25         # a solve longer than this fraction of the period falls back to LQ
+      slack_weight: 10000.0     # exact penalty of a soft-constraint violation [cost per m]
+      inject_failure_every: 0   # test hook: every n-th solve fails (LQ fallback); 0: never
 
 /**/plant_simulator:
   ros__parameters:
@@ -49,6 +59,8 @@
       joint_position_std: 0.0   # [rad]
       joint_velocity_std: 0.0   # [rad/s]
       zmp_std: 0.0              # [m]
+    point_mass:
+      tipping: false            # true: the foot rotates about toe/heel when the ZMP reaches it
 
 /**/setpoint:
   ros__parameters:

@@ -25,6 +25,7 @@ __all__ = [
     "SCHEMA_BY_NAME",
     "ControllerConfig",
     "LqWeights",
+    "MpcOptions",
     "MujocoOptions",
     "ParamSpec",
     "ParameterError",
@@ -228,6 +229,14 @@ def _side(size: int) -> int:
 # --------------------------------------------------------------------------------------------
 # The schema
 
+MPC_DEFAULT_BLOCKS = (0.002, 0.004, 0.008, 0.016, 0.03, 0.05, 0.08, 0.12, 0.2, 0.3)
+"""Default ``mpc.blocks`` [s] (zmp_balance.control.mpc.DEFAULT_BLOCKS, kept equal by a test)."""
+MPC_MAX_HORIZON = 5.0
+"""Largest ``mpc.horizon`` [s]: the MPC's build time grows with horizon x rate (1.2 s at
+500 Hz: 64 ms) and its QP rows with the horizon."""
+MPC_MAX_BLOCKS = 40
+"""Most ``mpc.blocks``: the QP has two variables per block and is solved every period."""
+
 CONTROLLER = "controller"
 PLANT = "plant_simulator"
 SETPOINT = "setpoint"
@@ -326,6 +335,38 @@ SCHEMA: tuple[ParamSpec, ...] = (
           "When fresh data returns after safe mode, the command blends linearly from the last "
           "safe command to the LQ command over this time [s] (0: switch at once)",
           (CONTROLLER,), min_value=0.0),
+    # Support-aware balance (docs/support_constraints.md): controller mode and MPC options,
+    # and the point-mass engine's tipping foot.
+    _spec("balance_mode", "lq",
+          "'lq': the LQ servo (eq. 10-12); 'mpc': the LQ servo corrected by a linear MPC that "
+          "keeps the ZMP inside support_interval less mpc.zmp_margin (needs design discrete; "
+          "docs/support_constraints.md)", (CONTROLLER,), choices=("lq", "mpc")),
+    _spec("mpc.zmp_margin", 0.01,
+          "balance_mode mpc: the predicted ZMP is kept inside support_interval shrunk by this "
+          "[m]", (CONTROLLER,), min_value=0.0),
+    _spec("mpc.horizon", 1.2,
+          "balance_mode mpc: prediction over which the ZMP, joint and command constraints are "
+          "checked [s]", (CONTROLLER,), min_value=0.0, max_value=MPC_MAX_HORIZON),
+    _spec("mpc.blocks", list(MPC_DEFAULT_BLOCKS),
+          "balance_mode mpc: durations [s] over which the correction is held (the LQ law after "
+          "their sum, which must not exceed mpc.horizon)", (CONTROLLER,)),
+    _spec("mpc.joint_bounds", [-0.3, 0.3, -0.7, 0.7],
+          "balance_mode mpc: [theta1_min, theta1_max, theta2_min, theta2_max] [rad] the "
+          "prediction keeps (where the linear ZMP of eq. 7 holds)", (CONTROLLER,)),
+    _spec("mpc.time_budget", 0.25,
+          "balance_mode mpc: a QP solve longer than this fraction of the control period (wall "
+          "time) falls back to the LQ law for that period", (CONTROLLER,), min_value=0.0,
+          max_value=1.0),
+    _spec("mpc.slack_weight", 1e4,
+          "balance_mode mpc: exact penalty of a soft-constraint violation [cost per m]",
+          (CONTROLLER,), min_value=0.0),
+    _spec("mpc.inject_failure_every", 0,
+          "Test hook: every n-th QP solve raises (the period falls back to the LQ law, counted "
+          "in mpc_failures); 0: never. Not for robots", (CONTROLLER,), min_value=0),
+    _spec("point_mass.tipping", False,
+          "Engine point_mass: the foot rotates about its toe or heel when the ZMP reaches it "
+          "and the robot falls past 0.2 rad (zmp_balance.plants.tipping); false: bolted down",
+          (PLANT,)),
     # Process: every node's main loop (zmp_balance.nodes.common.run); fixed after start.
     _spec("executor", "events",
           "rclpy executor: 'events' (rclpy.experimental.EventsExecutor, about half the CPU of "
@@ -475,6 +516,65 @@ def _limits(name: str, value: Any) -> tuple[float, float]:
 
 
 @dataclass(frozen=True)
+class MpcOptions:
+    """``mpc.*``: what :class:`zmp_balance.control.mpc.SupportMpc` needs beyond the design,
+    the foot and the limits (docs/support_constraints.md). ``time_budget`` is a fraction of
+    the control period; ``inject_failure_every`` is a test hook (0: off)."""
+
+    zmp_margin: float = 0.01
+    horizon: float = 1.2
+    blocks: tuple[float, ...] = MPC_DEFAULT_BLOCKS
+    joint_bounds: tuple[float, float, float, float] = (-0.3, 0.3, -0.7, 0.7)
+    time_budget: float = 0.25
+    slack_weight: float = 1e4
+    inject_failure_every: int = 0
+
+    @classmethod
+    def from_parameters(cls, values: Mapping[str, Any],
+                        support: tuple[float, float]) -> MpcOptions:
+        margin = _non_negative("mpc.zmp_margin", values["mpc.zmp_margin"], " (a length in m)")
+        if support[0] + margin >= support[1] - margin:
+            raise ParameterError("mpc.zmp_margin", margin,
+                                 f"must leave a non-empty interval inside support_interval "
+                                 f"{list(support)}")
+        horizon = _positive("mpc.horizon", values["mpc.horizon"], " (a time in s)")
+        if horizon > MPC_MAX_HORIZON:
+            raise ParameterError("mpc.horizon", horizon,
+                                 f"must be <= {MPC_MAX_HORIZON:g} s: the MPC's build time and QP "
+                                 f"grow with the horizon")
+        blocks = _finite_vector("mpc.blocks", values["mpc.blocks"])
+        if not 1 <= blocks.size <= MPC_MAX_BLOCKS:
+            raise ParameterError("mpc.blocks", values["mpc.blocks"],
+                                 f"must have 1 to {MPC_MAX_BLOCKS} durations, got {blocks.size}")
+        if np.any(blocks <= 0.0):
+            raise ParameterError("mpc.blocks", values["mpc.blocks"],
+                                 "every duration must be > 0 s")
+        if float(blocks.sum()) > horizon + 1e-9:
+            raise ParameterError("mpc.blocks", values["mpc.blocks"],
+                                 f"must sum to at most mpc.horizon = {horizon:g} s, got "
+                                 f"{float(blocks.sum()):g} s")
+        bounds = _finite_vector("mpc.joint_bounds", values["mpc.joint_bounds"], 4)
+        if not (bounds[0] < 0.0 < bounds[1] and bounds[2] < 0.0 < bounds[3]):
+            raise ParameterError("mpc.joint_bounds", values["mpc.joint_bounds"],
+                                 "must be [theta1_min, theta1_max, theta2_min, theta2_max] with "
+                                 "min < 0 < max (upright must be inside)")
+        budget = _positive("mpc.time_budget", values["mpc.time_budget"],
+                           " (a fraction of the control period)")
+        if budget > 1.0:
+            raise ParameterError("mpc.time_budget", budget,
+                                 "must be <= 1: a fraction of the control period")
+        every = values["mpc.inject_failure_every"]
+        if isinstance(every, bool) or not isinstance(every, int) or every < 0:
+            raise ParameterError("mpc.inject_failure_every", every, "must be an integer >= 0")
+        return cls(zmp_margin=margin, horizon=horizon,
+                   blocks=tuple(float(b) for b in blocks),
+                   joint_bounds=tuple(float(b) for b in bounds),  # type: ignore[arg-type]
+                   time_budget=budget,
+                   slack_weight=_positive("mpc.slack_weight", values["mpc.slack_weight"]),
+                   inject_failure_every=every)
+
+
+@dataclass(frozen=True)
 class ControllerConfig:
     """Everything the controller node (and ``zmp_analysis design/simulate``) needs."""
 
@@ -491,6 +591,8 @@ class ControllerConfig:
     loop_mode: str
     diagnostics_rate_hz: float
     resume_blend_time: float = 0.2
+    balance_mode: str = "lq"
+    mpc: MpcOptions = field(default_factory=MpcOptions)
 
     @classmethod
     def from_parameters(cls, values: Mapping[str, Any]) -> ControllerConfig:
@@ -501,6 +603,11 @@ class ControllerConfig:
         if support[0] + margin >= support[1] - margin:
             raise ParameterError("reference_margin", margin,
                                  "must leave a non-empty interval inside support_interval")
+        mode = _choice(v, "balance_mode")
+        if mode == "mpc" and v["design"] != "discrete":
+            raise ParameterError("balance_mode", mode,
+                                 f"needs design: discrete (the MPC predicts with the sampled "
+                                 f"design), got design {v['design']!r}")
         return cls(
             robot=robot_from(v),
             weights=weights_from(v),
@@ -515,6 +622,8 @@ class ControllerConfig:
             loop_mode=_choice(v, "loop_mode"),
             diagnostics_rate_hz=_rate("diagnostics_rate_hz", get("diagnostics_rate_hz")),
             resume_blend_time=_non_negative("resume_blend_time", get("resume_blend_time")),
+            balance_mode=mode,
+            mpc=MpcOptions.from_parameters(v, support),
         )
 
 
@@ -571,6 +680,7 @@ class PlantConfig:
     engine: str = "point_mass"
     mujoco: MujocoOptions = field(default_factory=MujocoOptions)
     wrench_frame_id: str = "foot_ft"
+    tipping: bool = False
 
     @classmethod
     def from_parameters(cls, values: Mapping[str, Any]) -> PlantConfig:
@@ -617,7 +727,23 @@ class PlantConfig:
             engine=_choice(v, "engine"),
             mujoco=MujocoOptions.from_parameters(v),
             wrench_frame_id=wrench_frame,
+            tipping=_tipping(v),
         )
+
+
+def _tipping(values: Mapping[str, Any]) -> bool:
+    tipping = values["point_mass.tipping"]
+    if not isinstance(tipping, bool):
+        raise ParameterError("point_mass.tipping", tipping, "must be true or false")
+    if tipping and values["engine"] != "point_mass":
+        raise ParameterError("point_mass.tipping", tipping,
+                             f"applies to engine point_mass only (engine {values['engine']!r} "
+                             f"tips by its own physics)")
+    if tipping and values["zmp_model"] != "nonlinear":
+        raise ParameterError("point_mass.tipping", tipping,
+                             "needs zmp_model nonlinear (the tipping foot's ZMP is the point "
+                             "masses' nonlinear one)")
+    return tipping
 
 
 @dataclass(frozen=True)

@@ -35,6 +35,7 @@ import numpy as np
 
 from zmp_balance.control.design import LqDesign, two_mass_servo_design
 from zmp_balance.control.law import ServoController
+from zmp_balance.control.model import hip_push_velocity
 from zmp_balance.control.mpc import SupportMpc
 from zmp_balance.params import PlantConfig, RobotParameters
 from zmp_balance.plants.point_mass import PlantSimulator
@@ -61,15 +62,6 @@ within a few mm of the nonlinear one, well inside the plant's joint_position_lim
 def com_height(robot: RobotParameters) -> float:
     """z_c [m] of the two point masses upright."""
     return (robot.m1 * robot.l1 + robot.m2 * (robot.l1 + robot.l2)) / robot.total_mass
-
-
-def hip_push_velocity(robot: RobotParameters, impulse: float) -> tuple[float, float]:
-    """[Δθ̇1, Δθ̇2] [rad/s] of a horizontal impulse [N·s] at the hip (m1), upright, joints free."""
-    m1, m2, l1, l2 = robot.m1, robot.m2, robot.l1, robot.l2
-    big_l = l1 + l2
-    mass = np.array([[m1 * l1**2 + m2 * big_l**2, m2 * l2 * big_l], [m2 * l2 * big_l, m2 * l2**2]])
-    dq = np.linalg.solve(mass, np.array([l1 * impulse, 0.0]))
-    return float(dq[0]), float(dq[1])
 
 
 def capture_point_limit(robot: RobotParameters, support_interval: tuple[float, float]

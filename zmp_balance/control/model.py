@@ -34,6 +34,7 @@ __all__ = [
     "LinearSystem",
     "check_finite_model",
     "decades_from",
+    "hip_push_velocity",
     "linear_zmp",
     "nonlinear_zmp",
     "one_mass_model",
@@ -203,3 +204,24 @@ def linear_zmp(robot: RobotParameters, theta1: float, theta2: float, ddtheta1: f
     c1, d = two_mass_output_matrices(robot)
     return float(c1[0, 0] * theta1 + c1[0, 1] * theta2 + d[0, 0] * ddtheta1
                  + d[0, 1] * ddtheta2)
+
+
+def hip_push_velocity(robot: RobotParameters, impulse: float, theta1: float = 0.0,
+                      theta2: float = 0.0) -> tuple[float, float]:
+    """[Δθ̇1, Δθ̇2] [rad/s] of a horizontal impulse [N·s] (+x) at the hip (m1), the foot held
+    and the joints free during the impact (finite joint torques do no impulsive work):
+    Δq̇ = M(q)⁻¹ Jₕᵀ J with the point masses' mass matrix M and Jₕ = ∂x₁/∂q = [l1 cos θ1, 0].
+
+    Upright, M = [[m1 l1² + m2 L², m2 l2 L], [m2 l2 L, m2 l2²]] (L = l1 + l2): Δθ̇1 =
+    J / (m1 l1), Δθ̇2 = −(L / l2) Δθ̇1, so m2 does not move and the CoM gets J / (m1 + m2).
+    """
+    m1, m2, l1, l2 = robot.m1, robot.m2, robot.l1, robot.l2
+    c2 = math.cos(theta2)
+    m11 = m1 * l1 * l1 + m2 * (l1 * l1 + l2 * l2 + 2.0 * l1 * l2 * c2)
+    m12 = m2 * (l2 * l2 + l1 * l2 * c2)
+    m22 = m2 * l2 * l2
+    f1 = l1 * math.cos(theta1) * impulse
+    det = m11 * m22 - m12 * m12
+    if det <= 0.0:  # l2 = 0: one link, θ2 carries no mass
+        return f1 / m11, 0.0
+    return m22 * f1 / det, -m12 * f1 / det

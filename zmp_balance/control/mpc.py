@@ -54,11 +54,13 @@ import numpy as np
 from zmp_balance.control.design import LqDesign
 from zmp_balance.control.law import ControlOutput, ServoController
 from zmp_balance.control.model import linear_zmp, nonlinear_zmp
-from zmp_balance.params import RobotParameters
+from zmp_balance.params import MPC_DEFAULT_BLOCKS, ControllerConfig, RobotParameters
 
 __all__ = [
     "DEFAULT_BLOCKS",
     "DEFAULT_HORIZON",
+    "FailingSolver",
+    "InjectedFailureError",
     "MpcCounters",
     "MpcPrediction",
     "QpSolver",
@@ -66,14 +68,16 @@ __all__ = [
     "build_prediction",
     "check_points",
     "daqp_solver",
+    "support_mpc_for",
 ]
 
 DEFAULT_HORIZON = 1.2
 """Seconds over which the ZMP and command constraints are checked (about 3.5 / ω of the
 default robot, ω = sqrt(g / z_com): a capture is decided within it)."""
 
-DEFAULT_BLOCKS = (0.002, 0.004, 0.008, 0.016, 0.03, 0.05, 0.08, 0.12, 0.2, 0.3)
-"""Durations [s] over which the correction c is held; c = 0 (the LQ law) after their sum."""
+DEFAULT_BLOCKS = MPC_DEFAULT_BLOCKS
+"""Durations [s] over which the correction c is held; c = 0 (the LQ law) after their sum
+(the ``mpc.blocks`` default of the parameter schema)."""
 
 
 @dataclass
@@ -264,9 +268,53 @@ class _Daqp(QpSolver):
         return np.asarray(w, dtype=float), exitflag == 1
 
 
+class InjectedFailureError(RuntimeError):
+    """Raised by :class:`FailingSolver` (a test hook)."""
+
+
+class FailingSolver(QpSolver):
+    """Test hook: ``inner``, except that every ``every``-th solve raises
+    :class:`InjectedFailureError` (the MPC then falls back to the LQ law for that period)."""
+
+    def __init__(self, inner: QpSolver, every: int) -> None:
+        if every < 1:
+            raise ValueError(f"every = {every!r}: must be >= 1")
+        self.inner = inner
+        self.every = int(every)
+        self.calls = 0
+
+    def setup(self, h: np.ndarray, f: np.ndarray, a: np.ndarray) -> None:
+        self.inner.setup(h, f, a)
+
+    def solve(self, blower: np.ndarray, bupper: np.ndarray) -> tuple[np.ndarray, bool]:
+        self.calls += 1
+        if self.calls % self.every == 0:
+            raise InjectedFailureError(f"injected failure of solve {self.calls}")
+        return self.inner.solve(blower, bupper)
+
+
 def daqp_solver() -> QpSolver:
     """The default QP solver (DAQP, see benchmarks/mpc.py for the comparison)."""
     return _Daqp()
+
+
+def support_mpc_for(config: ControllerConfig, design: LqDesign,
+                    solver: QpSolver | None = None) -> SupportMpc:
+    """The :class:`SupportMpc` of a controller's parameters (``balance_mode: mpc``): the
+    design's gain, ``support_interval``, ``acceleration_limits``, ``robot.*`` (the nonlinear
+    offset) and ``mpc.*``; ``mpc.time_budget`` × the period is the wall-time budget of a solve;
+    ``mpc.inject_failure_every`` > 0 wraps the solver in :class:`FailingSolver` (a test hook).
+    Takes 30 / 64 / 110 ms at 200 / 500 / 1000 Hz: call it off the control path."""
+    options = config.mpc
+    solver = solver if solver is not None else daqp_solver()
+    if options.inject_failure_every > 0:
+        solver = FailingSolver(solver, options.inject_failure_every)
+    return SupportMpc(design, config.support_interval, config.acceleration_limits,
+                      zmp_margin=options.zmp_margin, horizon=options.horizon,
+                      blocks=options.blocks, solver=solver,
+                      time_budget=options.time_budget / config.control_rate_hz,
+                      slack_weight=options.slack_weight, robot=config.robot,
+                      joint_bounds=options.joint_bounds)
 
 
 class SupportMpc:
@@ -440,6 +488,17 @@ class SupportMpc:
         servo_out = self.servo.step(theta1, theta2, dtheta1, dtheta2, p, p_ref, dt, freeze)
         counters = self.counters
         counters.periods += 1
+        try:
+            return self._constrained(servo_out, theta1, theta2, dtheta1, dtheta2, p_ref)
+        except Exception as error:  # e.g. a ZeroDivisionError of the nonlinear ZMP: LQ law
+            counters.fallbacks += 1
+            counters.failures += 1
+            counters.last_status = f"error: {type(error).__name__}"
+            return servo_out
+
+    def _constrained(self, servo_out: ControlOutput, theta1: float, theta2: float,
+                     dtheta1: float, dtheta2: float, p_ref: float) -> ControlOutput:
+        counters = self.counters
         x = np.array([theta1, theta2, dtheta1, dtheta2, self.servo.z, self.servo.v])
         if self.robot is not None:
             # The linear ZMP (eq. 7) misses the links' centripetal terms, which after a push are

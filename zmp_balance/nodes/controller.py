@@ -14,7 +14,16 @@ Publishes:
   ``diagnostics`` (diagnostic_msgs/DiagnosticArray, reliable depth 10) at
   ``diagnostics_rate_hz``.
 
-``loop_mode: timer`` computes u = −K x at ``control_rate_hz``; ``on_state`` in each joint_states
+``balance_mode: lq`` (the default) commands the LQ servo u = −K x; ``balance_mode: mpc`` the
+support MPC (``zmp_balance.control.mpc.SupportMpc``, docs/support_constraints.md): the LQ law
+plus the smallest correction that keeps the predicted ZMP inside ``support_interval`` less
+``mpc.zmp_margin``. A QP failure or a solve longer than ``mpc.time_budget`` of the period gives
+the LQ law for that period (counted in the diagnostics ``mpc_*``); the Supervisor's limit check
+stays after either law. Building the MPC takes tens of ms: at start-up, and after a parameter
+change in a worker thread, while the running controller keeps commanding; the new one is
+swapped in by the next tick with the integrators carried over.
+
+``loop_mode: timer`` computes the command at ``control_rate_hz``; ``on_state`` in each joint_states
 callback (a watchdog timer at 4/state_timeout Hz then covers a lost stream). Nothing is
 published until a joint state and a measured ZMP have arrived; see
 ``zmp_balance.control.supervisor`` for the safe mode and the bumpless resume. A parameter
@@ -28,9 +37,11 @@ from __future__ import annotations
 
 import math
 import struct
+import threading
 import time
 from typing import Any
 
+import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import PointStamped
 from rcl_interfaces.msg import SetParametersResult
@@ -41,6 +52,7 @@ from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 
 from zmp_balance.control.design import LqDesign, LqDesignError, two_mass_servo_design
 from zmp_balance.control.law import ServoController
+from zmp_balance.control.mpc import MpcCounters, SupportMpc, support_mpc_for
 from zmp_balance.control.supervisor import LoopStats, Mode, Supervisor, Throttle
 from zmp_balance.nodes.common import (
     COMMAND_QOS,
@@ -60,6 +72,10 @@ READ_ONLY = ("joint_names", "control_rate_hz", "loop_mode", "diagnostics_rate_hz
 
 REDESIGN = ("robot.", "weights.", "design", "allow_l2_zero")
 """A change of a parameter starting with one of these re-designs K."""
+
+REBUILD_MPC = (*REDESIGN, "balance_mode", "mpc.", "support_interval")
+"""In balance_mode mpc, a change of one of these rebuilds the MPC (off the control path);
+acceleration_limits only rescale its command rows (cheap, at once)."""
 
 WARN_PERIOD = 2.0
 """Seconds between two warnings of the same kind (bad messages)."""
@@ -97,6 +113,18 @@ def point_stamped_x(raw: bytes) -> float:
     return _CDR_FLOAT64[little].unpack_from(raw, offset)[0]
 
 
+def build_mpc(config: ControllerConfig, design: LqDesign) -> SupportMpc:
+    """:func:`support_mpc_for`, with its errors as one-line ParameterErrors."""
+    try:
+        return support_mpc_for(config, design)
+    except ImportError as error:
+        raise ParameterError("balance_mode", "mpc", f"needs the daqp package ({error}); "
+                                                    f"pip install daqp") from None
+    except ValueError as error:
+        raise ParameterError("balance_mode", "mpc", f"no MPC with these parameters: "
+                                                    f"{error}") from None
+
+
 def _format_gain(design: LqDesign) -> str:
     return "[" + ", ".join("[" + ", ".join(f"{k:.9g}" for k in row) + "]"
                            for row in design.K) + "]"
@@ -122,10 +150,20 @@ class ControllerNode(Node):
         self._config = config
         self._design = design
         self._servo = ServoController(design.K, config.acceleration_limits)
-        self._sup = Supervisor(config, self._servo)
+        # balance_mode mpc: the MPC, built here before any timer runs (tens of ms).
+        self._mpc = build_mpc(config, design) if config.balance_mode == "mpc" else None
+        self._sup = Supervisor(config, self._mpc if self._mpc is not None else self._servo)
+        self._mpc_counters = self._mpc.counters if self._mpc is not None else MpcCounters()
+        self._mpc_generation = 0  # of the newest MPC requested; a worker's older one is dropped
+        self._mpc_ready: tuple[int, SupportMpc, LqDesign] | None = None
+        self._mpc_rebuilds = 0
+        self._mpc_build_error = ""
+        self._mpc_max_solve = math.nan
+        self._fallbacks_seen = 0
         self._stats = LoopStats()
         self._throttle = Throttle(WARN_PERIOD)
-        self._pending: tuple[dict[str, Any], ControllerConfig, LqDesign | None] | None = None
+        self._pending: tuple[dict[str, Any], ControllerConfig, LqDesign | None, bool] | None = \
+            None
         self._gain_updates = 0
         self._now = time.perf_counter
         self._started = self._now()
@@ -153,8 +191,10 @@ class ControllerNode(Node):
         self.create_timer(1.0 / config.diagnostics_rate_hz, self._publish_diagnostics)
         self.add_on_set_parameters_callback(self._validate_parameters)
         self.add_post_set_parameters_callback(self._apply_parameters)
+        law = ("LQ servo + support MPC (balance_mode mpc)" if self._mpc is not None
+               else "LQ servo")
         self.get_logger().info(
-            f"LQ servo ({config.design}, {config.control_rate_hz:g} Hz, loop_mode "
+            f"{law} ({config.design}, {config.control_rate_hz:g} Hz, loop_mode "
             f"{config.loop_mode}) K = {_format_gain(design)}; waiting for joint_states "
             f"{list(config.joint_names)} and zmp/measured")
 
@@ -202,6 +242,8 @@ class ControllerNode(Node):
     # -- the loop (hot path: no logging, no allocation beyond the message) -----------------
 
     def _tick(self) -> None:
+        if self._mpc_ready is not None:
+            self._swap_mpc()
         start = self._now()
         command = self._sup.tick(start)
         if command is not None:
@@ -232,26 +274,118 @@ class ControllerNode(Node):
             names = ", ".join(p.name for p in parameters)
             return SetParametersResult(successful=False,
                                        reason=f"no LQ design with {names}: {error}")
-        self._pending = (merged, config, design)
+        self._pending = (merged, config, design,
+                         any(p.name.startswith(REBUILD_MPC) for p in parameters))
         return SetParametersResult(successful=True)
 
     def _apply_parameters(self, parameters: list) -> None:
         if self._pending is None:
             return
-        merged, config, design = self._pending
+        merged, config, design, rebuild = self._pending
         self._pending = None
         self._values, self._config = merged, config
         self._sup.configure(config)
+        names = [p.name for p in parameters]
+        if config.balance_mode == "mpc":
+            if rebuild:
+                # The running law keeps commanding until the new MPC is built (worker thread).
+                self._request_mpc(config, design if design is not None else self._design,
+                                  names)
+            return
+        if self._mpc is not None:  # mpc -> lq: the servo takes over the integrators at once
+            self._request_mpc(None, None, names)
         if design is not None:
             self._servo.set_gain(design.K)  # one assignment of the new gain tuple
             self._design = design
             self._gain_updates += 1
-            self.get_logger().info(f"re-designed after {[p.name for p in parameters]}: "
-                                   f"K = {_format_gain(design)}")
+            self.get_logger().info(f"re-designed after {names}: K = {_format_gain(design)}")
+
+    # -- the MPC, rebuilt off the control path --------------------------------------------
+
+    def _request_mpc(self, config: ControllerConfig | None, design: LqDesign | None,
+                     names: list[str]) -> None:
+        """Build the MPC of ``config`` in a worker thread (None: back to the LQ servo now)."""
+        self._mpc_generation += 1
+        generation = self._mpc_generation
+        if config is None or design is None:
+            self._mpc_ready = None
+            current = self._sup.controller
+            self._servo.reset(current.z, current.v)
+            self._servo.set_limits(self._config.acceleration_limits)
+            self._sup.controller = self._servo
+            self._mpc = None
+            self.get_logger().info(f"balance_mode lq after {names}: the LQ servo commands")
+            return
+
+        def build() -> None:
+            try:
+                mpc = build_mpc(config, design)
+            except ParameterError as error:
+                self._mpc_build_error = str(error)
+                self.get_logger().error(f"MPC not rebuilt after {names}: {error}; the running "
+                                        f"controller stays")
+                return
+            if generation == self._mpc_generation:  # else a newer request supersedes it
+                self._mpc_ready = (generation, mpc, design)
+
+        threading.Thread(target=build, name="mpc_build", daemon=True).start()
+
+    def _swap_mpc(self) -> None:
+        """On the executor thread (the tick): the built MPC replaces the running law."""
+        ready, self._mpc_ready = self._mpc_ready, None
+        if ready is None or ready[0] != self._mpc_generation:
+            return
+        _, mpc, design = ready
+        current = self._sup.controller
+        mpc.reset(current.z, current.v)  # the integrators carry over: no bump
+        mpc.set_limits(self._config.acceleration_limits)
+        mpc.counters = self._mpc_counters  # the diagnostics count on across rebuilds
+        self._sup.controller = mpc
+        self._mpc = mpc
+        self._mpc_rebuilds += 1
+        self._mpc_build_error = ""
+        if design is not self._design:
+            self._servo.set_gain(design.K)
+            self._design = design
+            self._gain_updates += 1
+        self.get_logger().info(f"support MPC (re)built and running: K = {_format_gain(design)}")
 
     # -- diagnostics -------------------------------------------------------------------------
 
+    def _mpc_diagnostics(self) -> dict[str, str]:
+        counters = self._mpc_counters
+        times, counters.solve_times = counters.solve_times, []  # this window's solves
+        if times:
+            window = np.asarray(times) * 1e6
+            p50, p99, peak = (float(np.percentile(window, 50)), float(np.percentile(window, 99)),
+                              float(window.max()))
+            self._mpc_max_solve = peak if not peak <= self._mpc_max_solve else \
+                self._mpc_max_solve
+        else:
+            p50 = p99 = peak = math.nan
+        budget = self._config.mpc.time_budget / self._config.control_rate_hz
+        return {
+            "balance_mode": "mpc" if self._mpc is not None else "lq",
+            "mpc_periods": str(counters.periods),
+            "mpc_active": str(counters.active),
+            "mpc_solves": str(counters.solved),
+            "mpc_fallbacks": str(counters.fallbacks),
+            "mpc_failures": str(counters.failures),
+            "mpc_overruns": str(counters.overruns),
+            "mpc_slack_used": str(counters.slack_used),
+            "mpc_last_status": counters.last_status,
+            "mpc_solve_time_p50_us": _num(p50),
+            "mpc_solve_time_p99_us": _num(p99),
+            "mpc_solve_time_max_us": _num(peak),
+            "mpc_solve_time_max_total_us": _num(self._mpc_max_solve),
+            "mpc_time_budget_us": _num(budget * 1e6),
+            "mpc_rebuilds": str(self._mpc_rebuilds),
+            "mpc_build_error": self._mpc_build_error,
+        }
+
     def _publish_diagnostics(self) -> None:
+        if self._mpc_ready is not None and self._sup.mode is Mode.WAITING:
+            self._swap_mpc()  # no tick runs while waiting (loop_mode on_state)
         now = self._now()
         sup = self._sup
         counters = sup.counters
@@ -263,6 +397,12 @@ class ControllerNode(Node):
             level, message = DiagnosticStatus.OK, "tracking the ZMP reference"
             if sup.saturated:
                 level, message = DiagnosticStatus.WARN, "command saturated at acceleration_limits"
+            elif self._mpc is not None and self._mpc_counters.fallbacks > self._fallbacks_seen:
+                level, message = (DiagnosticStatus.WARN,
+                                  f"MPC fell back to the LQ law in "
+                                  f"{self._mpc_counters.fallbacks - self._fallbacks_seen} "
+                                  f"period(s) of this window "
+                                  f"({self._mpc_counters.last_status})")
         elif mode is Mode.RESUMING:
             level, message = DiagnosticStatus.WARN, "inputs back: blending into the LQ command"
         elif mode is Mode.SAFE:
@@ -271,6 +411,7 @@ class ControllerNode(Node):
                               f"{sup.timeout:g} s; damping the joints, integrators frozen")
         else:
             level, message = DiagnosticStatus.WARN, "waiting for joint_states and zmp/measured"
+        self._fallbacks_seen = self._mpc_counters.fallbacks
         design = self._design
         spectral_abscissa = float(max(design.poles_s.real))
         values = {
@@ -288,8 +429,8 @@ class ControllerNode(Node):
             "closed_loop_max_real_pole": f"{spectral_abscissa:.6g}",
             "reference": _num(sup.reference if sup.reference is not None else math.nan),
             "zmp_measured": _num(sup.zmp),
-            "integrator_z": _num(self._servo.z),
-            "integrator_v": _num(self._servo.v),
+            "integrator_z": _num(self._sup.controller.z),
+            "integrator_v": _num(self._sup.controller.v),
             "saturated": str(sup.saturated).lower(),
             "saturated_commands": str(counters.saturated),
             "commands": str(counters.commands),
@@ -303,6 +444,7 @@ class ControllerNode(Node):
             "rejected_zmp": str(counters.zmp_rejected),
             "rejected_references": str(counters.reference_rejected),
             "references_clamped": str(counters.reference_clamped),
+            **self._mpc_diagnostics(),
         }
         status = DiagnosticStatus(level=level, name=f"{self.get_name()}: ZMP balance controller",
                                   message=message, hardware_id=self.get_fully_qualified_name(),

@@ -12,7 +12,8 @@ Subscribes:
   it matches reliable and best-effort publishers); ``push`` (std_msgs/Float64MultiArray,
   data = [Δθ̇1, Δθ̇2] rad/s, a velocity impulse; reliable depth 10); ``push/hip``
   (std_msgs/Float64, data = horizontal impulse [N·s] on the hip (the waist, m1), +x forward;
-  engine mujoco only, the point masses have no free body to push; reliable depth 10).
+  engine mujoco, or point_mass with ``point_mass.tipping`` (the joint-rate jump of the impulse,
+  zmp_balance.plants.tipping); the bolted point masses ignore it; reliable depth 10).
 Publishes at ``publish_rate_hz`` (reliable depth 1):
   ``joint_states`` (sensor_msgs/JointState: name = joint_names, position, velocity; stamp now),
   ``zmp/measured`` (geometry_msgs/PointStamped: x = sagittal ZMP in m, frame ``frame_id``),
@@ -25,11 +26,16 @@ Publishes at ``publish_rate_hz`` (reliable depth 1):
   ``foot/fallen`` (std_msgs/Bool: true once the robot has fallen);
   ``~/diagnostics`` (diagnostic_msgs/DiagnosticArray at :data:`FOOT_DIAGNOSTICS_RATE_HZ`,
   status "plant_simulator: foot": tilt, slip, contact, fallen, their worst values since the
-  start and counters; reliable depth 10); with engine mujoco, ``foot/pose``
+  start and counters; reliable depth 10); with engine mujoco or ``point_mass.tipping``,
+  ``foot/pose``
   (geometry_msgs/PoseStamped at :data:`FOOT_POSE_RATE_HZ`, frame ``frame_id``: the sole frame,
   i.e. the pose of ``wrench_frame_id``, as the foot tips and slips; reliable depth 1).
 Service:
   ``~/push`` (std_srvs/Trigger) applies ``push.impulse``.
+
+``point_mass.tipping: true`` makes the point-mass engine's foot rotate about its toe or heel
+when the ZMP reaches it (:class:`~zmp_balance.plants.tipping.TippingPlant`): ``zmp/measured``
+is then the edge while it rotates, and past 0.2 rad of tilt the robot has fallen (as above).
 
 Each timer callback advances the physics by the elapsed wall time in fixed steps of
 1/physics_rate_hz, catching up at most 0.1 s when it was late. A fallen robot is no longer
@@ -81,6 +87,7 @@ from zmp_balance.nodes.common import (
 from zmp_balance.params import PLANT, ParameterError, PlantConfig
 from zmp_balance.plants.base import PlantDivergedError, PlantEngine, PlantSample
 from zmp_balance.plants.point_mass import PlantSimulator
+from zmp_balance.plants.tipping import TippingPlant
 
 __all__ = ["FOOT_DIAGNOSTICS_RATE_HZ", "CdrTemplate", "PlantSimulatorNode", "make_engine",
            "main"]
@@ -140,6 +147,8 @@ def make_engine(config: PlantConfig, start_time: float, warn: Any = None) -> Pla
     its model is invalid.
     """
     if config.engine == "point_mass":
+        if config.tipping:
+            return TippingPlant(config, start_time)
         return PlantSimulator(config, start_time)
     try:
         import mujoco
@@ -196,7 +205,7 @@ READ_ONLY = (
     "initial_state", "acceleration_limits", "joint_position_limits", "command_timeout",
     "timeout_damping", "noise.seed", "noise.joint_position_std", "noise.joint_velocity_std",
     "noise.zmp_std", "engine", "mujoco.model_file", "mujoco.sole", "mujoco.torque_limits",
-    "mujoco.friction", "wrench_frame_id")
+    "mujoco.friction", "wrench_frame_id", "point_mass.tipping")
 """Everything but ``push.impulse`` is fixed after start (restart the simulator to change it)."""
 
 
@@ -295,6 +304,8 @@ class PlantSimulatorNode(Node):
     def _zmp_source(self) -> str:
         if self._config.engine == "mujoco":
             return "ZMP = centre of pressure of the sole's contact forces"
+        if self._config.tipping:
+            return f"{self._config.zmp_model} ZMP, the foot tips about its toe or heel"
         return f"{self._config.zmp_model} ZMP"
 
     def _on_command(self, msg: Float64MultiArray) -> None:
@@ -324,7 +335,8 @@ class PlantSimulatorNode(Node):
         push_hip = getattr(self._plant, "push_hip", None)
         if self._fallen or push_hip is None or not push_hip(impulse):
             why = ("the robot has fallen" if self._fallen else
-                   f"engine '{self._config.engine}' has no hip to push (use engine mujoco)"
+                   f"engine '{self._config.engine}' has no hip to push (use engine mujoco "
+                   f"or point_mass.tipping)"
                    if push_hip is None else "not a finite impulse [N*s]")
             self._warn("push_hip", f"ignored push/hip {impulse!r}: {why}")
             return
@@ -431,7 +443,7 @@ class PlantSimulatorNode(Node):
             low, high = self._config.support_interval
             side = "toe" if sample.zmp_true >= high else "heel"
             tips = ("the foot may tip" if self._config.engine == "mujoco"
-                    else "a real foot would tip")
+                    or self._config.tipping else "a real foot would tip")
             self.get_logger().warning(
                 f"ZMP at the {side} edge of the support interval [{low:g}, {high:g}] m: "
                 f"x = {sample.zmp_true:.4f} m ({tips})")
@@ -487,6 +499,7 @@ class PlantSimulatorNode(Node):
             level, message = DiagnosticStatus.OK, "foot flat on the floor"
         values = {
             "engine": self._config.engine,
+            "tipping": self._config.tipping,
             "tilt_deg": math.degrees(foot.tilt) if foot else 0.0,
             "slip_m": foot.slip if foot else 0.0,
             "in_contact": bool(foot.in_contact) if foot else True,

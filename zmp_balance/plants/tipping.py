@@ -19,6 +19,8 @@ foot that is not bolted down. The model:
   which is linear in φ̈ and gives it; the ZMP is clamped at the edge while the foot rotates.
 * Landing: when φ comes back through 0 the foot lands flat, inelastically (φ = φ̇ = 0; the
   joints are stiff, so the rotation about the edge is lost, the joint rates are kept).
+* Push at the hip (:meth:`TippingPlant.push_hip`): the joint-rate jump of a horizontal
+  impulse at m1 (``model.hip_push_velocity``), as the MuJoCo engine's ``push/hip``.
 * Fallen: |φ| > ``fall_tilt``. The state freezes (time still advances) and every later
   sample says ``foot.fallen``.
 
@@ -30,7 +32,7 @@ from __future__ import annotations
 
 import math
 
-from zmp_balance.control.model import nonlinear_zmp
+from zmp_balance.control.model import hip_push_velocity, nonlinear_zmp
 from zmp_balance.params import PlantConfig
 from zmp_balance.plants.base import FootState, PlantSample
 from zmp_balance.plants.point_mass import PlantSimulator
@@ -150,6 +152,15 @@ class TippingPlant(PlantSimulator):
         """Velocity impulse on the joints [rad/s]; False (ignored) if not finite or fallen."""
         return not self.fallen and super().push(delta_dtheta1, delta_dtheta2)
 
+    def push_hip(self, impulse: float) -> bool:
+        """A horizontal impulse [N·s] (+x forward) at the hip (m1) with the joints free during
+        the impact: the joint rates change by ``model.hip_push_velocity`` at the present joint
+        angles (the foot held during the impact). False (ignored) if not finite or fallen."""
+        if not math.isfinite(impulse):
+            return False
+        d1, d2 = hip_push_velocity(self.config.robot, impulse, self.theta1, self.theta2)
+        return self.push(d1, d2)
+
     # -- outputs --------------------------------------------------------------------------
 
     def zmp(self, wrench: tuple[float, float, float] | None = None) -> float:
@@ -158,6 +169,23 @@ class TippingPlant(PlantSimulator):
         if self.pivot is not None:
             return self.pivot
         return self.flat_zmp(self.a1, self.a2)
+
+    @property
+    def fall_reason(self) -> str:
+        """Why the robot fell ("" while it has not)."""
+        if not self.fallen:
+            return ""
+        edge = "toe" if self.pivot == self.config.support_interval[1] else "heel"
+        return f"the foot tipped about its {edge} past {self.fall_tilt:g} rad"
+
+    def foot_pose(self) -> tuple[float, float, float, float, float, float, float]:
+        """The sole frame (under the ankle, on the sole) in the floor frame: position x, y, z
+        [m] and orientation quaternion w, x, y, z, rotated by φ about +y around the edge."""
+        pivot = self.pivot if self.pivot is not None else 0.0
+        phi = self.phi
+        x = pivot * (1.0 - math.cos(phi))
+        z = pivot * math.sin(phi)
+        return (x, 0.0, z, math.cos(0.5 * phi), 0.0, math.sin(0.5 * phi), 0.0)
 
     def foot(self) -> FootState:
         return FootState(tilt=self.phi, slip=0.0, in_contact=True, fallen=self.fallen)
