@@ -33,7 +33,7 @@
     # Support-aware balance (docs/support_constraints.md).
     balance_mode: lq            # 'lq' (the LQ servo) or 'mpc' (LQ + ZMP-constrained MPC; design discrete)
     mpc:
-      zmp_margin: 0.01          # predicted ZMP kept inside support_interval shrunk by this [m]
+      zmp_margin: 0.005         # predicted ZMP kept inside support_interval shrunk by this [m] (<= reference_margin - 0.002)
       horizon: 1.2              # prediction over which the constraints are checked [s]
       blocks: [0.002, 0.004, 0.008, 0.016, 0.03, 0.05, 0.08, 0.12, 0.2, 0.3]   # correction held over these [s]
       joint_bounds: [-0.3, 0.3, -0.7, 0.7]    # [theta1 min, max, theta2 min, max] the prediction keeps [rad]

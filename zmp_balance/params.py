@@ -234,6 +234,13 @@ MPC_DEFAULT_BLOCKS = (0.002, 0.004, 0.008, 0.016, 0.03, 0.05, 0.08, 0.12, 0.2, 0
 MPC_MAX_HORIZON = 5.0
 """Largest ``mpc.horizon`` [s]: the MPC's build time grows with horizon x rate (1.2 s at
 500 Hz: 64 ms) and its QP rows with the horizon."""
+MPC_REFERENCE_GAP = 0.002
+"""Least ``reference_margin − mpc.zmp_margin`` [m]. A reference clamped onto the MPC's own ZMP
+bound winds the servo's integrator up against the constraint: the linear prediction's
+equilibrium there lies 0.7 mm past the true one (default robot at the toe clamp), so the MPC
+holds the ZMP below the reference, z = ∫(r − p) grows and after ~4.5 s the ZMP chatters by
+3 cm (docs/support_constraints.md). With the reference 2 mm (about 3x that) inside the bound
+it settles."""
 MPC_MAX_BLOCKS = 40
 """Most ``mpc.blocks``: the QP has two variables per block and is solved every period."""
 
@@ -341,9 +348,10 @@ SCHEMA: tuple[ParamSpec, ...] = (
           "'lq': the LQ servo (eq. 10-12); 'mpc': the LQ servo corrected by a linear MPC that "
           "keeps the ZMP inside support_interval less mpc.zmp_margin (needs design discrete; "
           "docs/support_constraints.md)", (CONTROLLER,), choices=("lq", "mpc")),
-    _spec("mpc.zmp_margin", 0.01,
+    _spec("mpc.zmp_margin", 0.005,
           "balance_mode mpc: the predicted ZMP is kept inside support_interval shrunk by this "
-          "[m]", (CONTROLLER,), min_value=0.0),
+          "[m]; at most reference_margin - 0.002 (a clamped reference must settle inside it)",
+          (CONTROLLER,), min_value=0.0),
     _spec("mpc.horizon", 1.2,
           "balance_mode mpc: prediction over which the ZMP, joint and command constraints are "
           "checked [s]", (CONTROLLER,), min_value=0.0, max_value=MPC_MAX_HORIZON),
@@ -521,7 +529,7 @@ class MpcOptions:
     the foot and the limits (docs/support_constraints.md). ``time_budget`` is a fraction of
     the control period; ``inject_failure_every`` is a test hook (0: off)."""
 
-    zmp_margin: float = 0.01
+    zmp_margin: float = 0.005
     horizon: float = 1.2
     blocks: tuple[float, ...] = MPC_DEFAULT_BLOCKS
     joint_bounds: tuple[float, float, float, float] = (-0.3, 0.3, -0.7, 0.7)
@@ -530,13 +538,21 @@ class MpcOptions:
     inject_failure_every: int = 0
 
     @classmethod
-    def from_parameters(cls, values: Mapping[str, Any],
-                        support: tuple[float, float]) -> MpcOptions:
+    def from_parameters(cls, values: Mapping[str, Any], support: tuple[float, float],
+                        reference_margin: float | None = None) -> MpcOptions:
+        """``reference_margin``: with balance_mode mpc, the margin must stay at least
+        :data:`MPC_REFERENCE_GAP` below it."""
         margin = _non_negative("mpc.zmp_margin", values["mpc.zmp_margin"], " (a length in m)")
         if support[0] + margin >= support[1] - margin:
             raise ParameterError("mpc.zmp_margin", margin,
                                  f"must leave a non-empty interval inside support_interval "
                                  f"{list(support)}")
+        if reference_margin is not None and margin > reference_margin - MPC_REFERENCE_GAP + 1e-12:
+            raise ParameterError("mpc.zmp_margin", margin,
+                                 f"must be <= reference_margin - {MPC_REFERENCE_GAP:g} m = "
+                                 f"{reference_margin - MPC_REFERENCE_GAP:g} m: a reference "
+                                 f"clamped onto the MPC's ZMP bound winds the integrator up "
+                                 f"against it")
         horizon = _positive("mpc.horizon", values["mpc.horizon"], " (a time in s)")
         if horizon > MPC_MAX_HORIZON:
             raise ParameterError("mpc.horizon", horizon,
@@ -623,7 +639,7 @@ class ControllerConfig:
             diagnostics_rate_hz=_rate("diagnostics_rate_hz", get("diagnostics_rate_hz")),
             resume_blend_time=_non_negative("resume_blend_time", get("resume_blend_time")),
             balance_mode=mode,
-            mpc=MpcOptions.from_parameters(v, support),
+            mpc=MpcOptions.from_parameters(v, support, margin if mode == "mpc" else None),
         )
 
 

@@ -37,7 +37,7 @@ from zmp_balance.control.design import LqDesign, two_mass_servo_design
 from zmp_balance.control.law import ServoController
 from zmp_balance.control.model import hip_push_velocity
 from zmp_balance.control.mpc import SupportMpc
-from zmp_balance.params import PlantConfig, RobotParameters
+from zmp_balance.params import MpcOptions, PlantConfig, RobotParameters
 from zmp_balance.plants.point_mass import PlantSimulator
 from zmp_balance.plants.tipping import TippingPlant
 
@@ -94,7 +94,8 @@ class PushRun:
 
 
 def make_controller(mode: str, design: LqDesign, config: PlantConfig,
-                    zmp_margin: float = 0.01, **mpc_options) -> ServoController | SupportMpc:
+                    zmp_margin: float = MpcOptions().zmp_margin,
+                    **mpc_options) -> ServoController | SupportMpc:
     """The LQ servo ('lq') or the support MPC ('mpc') with the plant's limits and foot."""
     if mode == "lq":
         return ServoController(design.K, config.acceleration_limits)

@@ -86,7 +86,8 @@ class MpcCounters:
     violated a constraint (the QP ran), ``solved`` QPs accepted, ``fallbacks`` periods that
     fell back to the LQ law (= ``failures`` + ``overruns``), ``slack_used`` periods whose
     solution relaxes a soft constraint (the push is beyond what the prediction can keep
-    inside), ``solve_times`` [s] of every QP (bounded: the last ``keep`` entries)."""
+    inside), ``last_fallback`` the status of the latest fallback, ``solve_times`` [s] of every
+    QP (bounded: the last ``keep`` entries)."""
 
     periods: int = 0
     active: int = 0
@@ -96,6 +97,7 @@ class MpcCounters:
     overruns: int = 0
     slack_used: int = 0
     last_status: str = "lq"
+    last_fallback: str = ""
     solve_times: list[float] = field(default_factory=list)
     keep: int = 100_000
 
@@ -493,7 +495,7 @@ class SupportMpc:
         except Exception as error:  # e.g. a ZeroDivisionError of the nonlinear ZMP: LQ law
             counters.fallbacks += 1
             counters.failures += 1
-            counters.last_status = f"error: {type(error).__name__}"
+            counters.last_status = counters.last_fallback = f"error: {type(error).__name__}"
             return servo_out
 
     def _constrained(self, servo_out: ControlOutput, theta1: float, theta2: float,
@@ -516,6 +518,7 @@ class SupportMpc:
         c, status = self.correction(x, p_ref)
         counters.last_status = status
         if c is None:
+            counters.last_fallback = status
             counters.fallbacks += 1
             if status == "overrun":
                 counters.overruns += 1
@@ -531,7 +534,7 @@ class SupportMpc:
         if not (math.isfinite(u1) and math.isfinite(u2)):  # cannot happen with finite c; guard
             counters.fallbacks += 1
             counters.failures += 1
-            counters.last_status = "non-finite"
+            counters.last_status = counters.last_fallback = "non-finite"
             return servo_out
         saturated = not (abs(u1) <= lim1 and abs(u2) <= lim2)
         self.last_correction = np.array([float(c[0]), float(c[1])])

@@ -374,6 +374,7 @@ class ControllerNode(Node):
             "mpc_overruns": str(counters.overruns),
             "mpc_slack_used": str(counters.slack_used),
             "mpc_last_status": counters.last_status,
+            "mpc_last_fallback": counters.last_fallback,
             "mpc_solve_time_p50_us": _num(p50),
             "mpc_solve_time_p99_us": _num(p99),
             "mpc_solve_time_max_us": _num(peak),
@@ -402,7 +403,7 @@ class ControllerNode(Node):
                                   f"MPC fell back to the LQ law in "
                                   f"{self._mpc_counters.fallbacks - self._fallbacks_seen} "
                                   f"period(s) of this window "
-                                  f"({self._mpc_counters.last_status})")
+                                  f"(latest: {self._mpc_counters.last_fallback})")
         elif mode is Mode.RESUMING:
             level, message = DiagnosticStatus.WARN, "inputs back: blending into the LQ command"
         elif mode is Mode.SAFE:

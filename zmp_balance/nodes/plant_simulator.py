@@ -415,8 +415,8 @@ class PlantSimulatorNode(Node):
             self._pose_next = max(self._pose_next + 1.0 / FOOT_POSE_RATE_HZ, plant.time)
             self._publish_foot_pose(sec, nanosec)
         self._foot = foot
-        if foot.tilt > self._max_tilt:
-            self._max_tilt = foot.tilt
+        if abs(foot.tilt) > self._max_tilt:  # signed on the tipping engine (toe +, heel −)
+            self._max_tilt = abs(foot.tilt)
         if foot.slip > self._max_slip:
             self._max_slip = foot.slip
         if foot.in_contact != self._in_contact:
@@ -463,7 +463,7 @@ class PlantSimulatorNode(Node):
     def _fall(self, sample: PlantSample) -> None:
         self._fallen = True
         self._foot = sample.foot
-        self._max_tilt = max(self._max_tilt, sample.foot.tilt)
+        self._max_tilt = max(self._max_tilt, abs(sample.foot.tilt))
         self._max_slip = max(self._max_slip, sample.foot.slip)
         self._fell_at = self._plant.time
         reason = getattr(self._plant, "fall_reason", "") or "the foot state says fallen"
