@@ -152,3 +152,70 @@ def test_schema_is_consistent():
             assert spec.default in spec.choices
         if spec.min_value is not None and spec.kind == "double":
             assert spec.default >= spec.min_value
+
+
+# -- balance_mode and mpc.* (support-aware balance) -------------------------------------------
+
+
+def test_balance_mode_defaults_to_the_lq_servo_and_mpc_needs_the_discrete_design():
+    config = ControllerConfig.from_parameters({})
+    assert config.balance_mode == "lq"
+    assert ControllerConfig.from_parameters({"balance_mode": "mpc"}).balance_mode == "mpc"
+    error = _error(ControllerConfig.from_parameters,
+                   {"balance_mode": "mpc", "design": "continuous"})
+    assert error.name == "balance_mode" and "design: discrete" in str(error)
+    assert _error(ControllerConfig.from_parameters, {"balance_mode": "qp"}).name == "balance_mode"
+
+
+def test_mpc_defaults_are_the_cores():
+    from zmp_balance.control.mpc import DEFAULT_BLOCKS, DEFAULT_HORIZON
+
+    options = ControllerConfig.from_parameters({"balance_mode": "mpc"}).mpc
+    assert options.blocks == DEFAULT_BLOCKS and options.horizon == DEFAULT_HORIZON
+    assert options.joint_bounds == (-0.3, 0.3, -0.7, 0.7)
+    assert (options.zmp_margin, options.time_budget, options.slack_weight) == (0.005, 0.25, 1e4)
+    assert options.inject_failure_every == 0
+
+
+@pytest.mark.parametrize(("key", "value", "rule"), [
+    ("mpc.zmp_margin", -0.001, ">= 0"),
+    ("mpc.zmp_margin", 0.009, "reference_margin - 0.002"),  # 0.01 - 0.002 = 0.008 at most
+    ("mpc.horizon", 0.0, "> 0"),
+    ("mpc.horizon", 6.0, "<= 5"),
+    ("mpc.blocks", [], "1 to 40"),
+    ("mpc.blocks", [0.1, -0.1], "> 0 s"),
+    ("mpc.blocks", [1.0, 0.5], "at most mpc.horizon"),  # 1.5 s > 1.2 s
+    ("mpc.joint_bounds", [0.1, 0.3, -0.7, 0.7], "min < 0 < max"),
+    ("mpc.joint_bounds", [-0.3, 0.3, -0.7], "4 elements"),
+    ("mpc.time_budget", 0.0, "> 0"),
+    ("mpc.time_budget", 1.5, "<= 1"),
+    ("mpc.slack_weight", 0.0, "> 0"),
+    ("mpc.inject_failure_every", -1, "integer >= 0"),
+    ("mpc.inject_failure_every", 1.5, "integer >= 0"),
+])
+def test_mpc_options_reject_bad_values_in_one_line(key, value, rule):
+    error = _error(ControllerConfig.from_parameters, {"balance_mode": "mpc", key: value})
+    assert error.name == key and rule in str(error), str(error)
+
+
+def test_the_margin_rule_binds_only_in_mpc_mode_and_follows_reference_margin():
+    # lq: mpc.* is not used, only checked on its own.
+    assert ControllerConfig.from_parameters({"mpc.zmp_margin": 0.01}).mpc.zmp_margin == 0.01
+    # mpc: reference_margin 0.02 allows up to 0.018.
+    config = ControllerConfig.from_parameters({"balance_mode": "mpc", "reference_margin": 0.02,
+                                               "mpc.zmp_margin": 0.018})
+    assert config.mpc.zmp_margin == 0.018
+    error = _error(ControllerConfig.from_parameters, {"balance_mode": "mpc",
+                                                      "reference_margin": 0.005})
+    assert "0.003 m" in str(error)
+
+
+def test_point_mass_tipping_is_a_point_mass_option():
+    from zmp_balance.params import PlantConfig
+
+    assert PlantConfig.from_parameters({}).tipping is False
+    assert PlantConfig.from_parameters({"point_mass.tipping": True}).tipping is True
+    for overrides in ({"point_mass.tipping": "yes"},
+                      {"point_mass.tipping": True, "engine": "mujoco"},
+                      {"point_mass.tipping": True, "zmp_model": "linear"}):
+        assert _error(PlantConfig.from_parameters, overrides).name == "point_mass.tipping"

@@ -51,12 +51,13 @@ def test_a_push_the_lq_servo_loses_the_mpc_recovers(impulse):
 @pytest.mark.parametrize("impulse", [20.0, -7.0])
 def test_the_zmp_stays_in_the_foot_where_the_lq_servo_goes_past_it(impulse):
     # Bolted foot (the ZMP is not clamped): the LQ servo's ZMP leaves the support interval by
-    # centimetres, the MPC's stays inside it (and within its 1 cm margin up to a few mm).
+    # centimetres, the MPC's stays inside it (and within its margin, mpc.zmp_margin = 5 mm,
+    # up to 1 mm).
     lq = push_run("lq", impulse, tipping=False)
     assert lq.excursion > 0.04
     mpc = push_run("mpc", impulse, tipping=False)
     assert mpc.excursion == 0.0
-    assert np.max(mpc.p) < 0.2 - 0.005 and np.min(mpc.p) > -0.05 + 0.005
+    assert np.max(mpc.p) < 0.2 - 0.004 and np.min(mpc.p) > -0.05 + 0.004
     assert mpc.recovered
 
 
@@ -73,3 +74,18 @@ def test_reference_beyond_the_foot_is_clamped_and_settles_without_a_tip():
     assert run.p_final == pytest.approx(0.19, abs=0.003)
     assert np.max(run.p) < 0.2 - 0.005 and math.isfinite(run.p_final)  # 1 cm margin, less the
     # nonlinear and integrator mismatch of the prediction (a few mm)
+
+
+def test_a_reference_clamped_onto_the_mpc_bound_winds_up_and_one_inside_it_settles():
+    # Why mpc.zmp_margin <= reference_margin - 2 mm (zmp_balance.params.MPC_REFERENCE_GAP): the
+    # reference 0.3 m is clamped to 0.2 - 0.01 = 0.19 m. With the MPC's bound 5 mm outside
+    # that (the default) the ZMP settles at 0.19 m; with the bound at 0.19 m itself the
+    # integrator winds up against it and the ZMP chatters by centimetres after ~4.5 s.
+    clamp = 0.2 - 0.01
+    inside = reference_run("mpc", 0.3, tipping=True, duration=10.0)
+    last = inside.p[inside.t >= 9.0]
+    assert np.max(np.abs(last - clamp)) < 2e-4
+    assert inside.max_tilt == 0.0 and np.max(inside.p) < 0.2
+    on_bound = reference_run("mpc", 0.3, tipping=True, duration=10.0, zmp_margin=0.01)
+    late = on_bound.p[on_bound.t >= 5.0]
+    assert np.max(late) - np.min(late) > 0.01

@@ -259,3 +259,44 @@ def test_any_finite_state_gets_a_finite_limited_command():
             assert math.isfinite(out.u1) and math.isfinite(out.u2)
             assert abs(out.u1) <= LIMITS[0] and abs(out.u2) <= LIMITS[1]
     assert mpc.counters.active > 0 and mpc.counters.fallbacks == 0
+
+
+def test_injected_failures_hit_every_nth_solve_and_fall_back_exactly():
+    from zmp_balance.control.mpc import FailingSolver
+
+    every = 3
+    mpc = SupportMpc(DESIGN, SUPPORT, LIMITS, solver=FailingSolver(daqp_solver(), every))
+    reference = SupportMpc(DESIGN, SUPPORT, LIMITS)
+    servo = ServoController(DESIGN.K, LIMITS)
+    x = _pushed_state(30.0)
+    for k in range(1, 13):  # the push keeps the QP active in each of these periods
+        args = (*x[:4], 0.15, 0.0, 1 / RATE)
+        out, lq, ok = mpc.step(*args), servo.step(*args), reference.step(*args)
+        assert mpc.counters.active == k
+        if k % every == 0:  # solve k raised: this period is the limited LQ law
+            assert out == lq and mpc.counters.last_fallback.startswith("error: InjectedFailure")
+        else:  # otherwise the MPC's own command
+            assert out.u1 == pytest.approx(ok.u1, abs=1e-9) and out.u1 != lq.u1
+        x = x + 0.002 * np.array([x[2], x[3], out.u1, out.u2, 0, 0])
+        reference.servo.reset(mpc.z, mpc.v)
+    counters = mpc.counters
+    assert counters.failures == counters.fallbacks == 12 // every
+    assert counters.solved == 12 - 12 // every
+
+
+def test_support_mpc_for_reads_the_parameters():
+    from zmp_balance.control.mpc import FailingSolver, support_mpc_for
+    from zmp_balance.params import ControllerConfig
+
+    config = ControllerConfig.from_parameters({
+        "balance_mode": "mpc", "control_rate_hz": 1000.0, "mpc.time_budget": 0.5,
+        "mpc.zmp_margin": 0.002, "mpc.inject_failure_every": 4,
+        "acceleration_limits": [5.0, 20.0]})
+    design = two_mass_servo_design(config.robot, rate_hz=1000.0)
+    mpc = support_mpc_for(config, design)
+    assert mpc.time_budget == pytest.approx(0.5e-3, rel=1e-12)  # half of 1 ms
+    assert mpc.limits == (5.0, 20.0)
+    assert isinstance(mpc._solver, FailingSolver) and mpc._solver.every == 4
+    zmp = mpc.prediction.zmp
+    assert np.all(mpc.prediction.hi[zmp] == pytest.approx(0.2 - 0.002, abs=1e-15))
+    assert np.all(mpc.prediction.lo[zmp] == pytest.approx(-0.05 + 0.002, abs=1e-15))

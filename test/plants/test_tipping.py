@@ -85,3 +85,43 @@ def test_a_brief_tip_lands_flat_and_keeps_the_joint_rates():
 def test_fall_tilt_is_checked():
     with pytest.raises(ValueError, match="fall_tilt"):
         TippingPlant(_config(), fall_tilt=0.0)
+
+
+def test_a_hip_push_gives_m1_the_impulse_over_m1_and_leaves_m2_at_rest():
+    # Hand (upright): Δθ̇1 = J / (m1 l1) = 12 / 30, Δθ̇2 = −(l1 + l2)/l2 Δθ̇1 = −3 Δθ̇1.
+    plant = TippingPlant(_config())
+    assert plant.push_hip(12.0)
+    assert (plant.dtheta1, plant.dtheta2) == pytest.approx((0.4, -1.2), rel=1e-12)
+    assert not plant.push_hip(math.nan) and plant.pushes == 1
+    # Leaning (θ1 = 0.1, θ2 = 0.2), from rest; physics, not the mass matrix: (a) the ankle's
+    # reaction has no moment about the ankle, so the masses' angular momentum about it grows by
+    # the impulse's moment, Σ m (z Δẋ − x Δż) = J z1; (b) m2 hangs on a massless link pinned at
+    # m1, which passes only a force along the link: m2's velocity normal to it stays 0.
+    t1, t2, m1, m2, l1, l2, impulse = 0.1, 0.2, 30.0, 40.0, 1.0, 0.5, 12.0
+    leaning = TippingPlant(_config(initial_state=[t1, t2, 0.0, 0.0]))
+    assert leaning.push_hip(impulse)
+    w1, w2 = leaning.dtheta1, leaning.dtheta2
+    a2 = t1 + t2
+    x1, z1 = l1 * math.sin(t1), l1 * math.cos(t1)
+    x2, z2 = x1 + l2 * math.sin(a2), z1 + l2 * math.cos(a2)
+    dx1, dz1 = l1 * math.cos(t1) * w1, -l1 * math.sin(t1) * w1
+    dx2, dz2 = dx1 + l2 * math.cos(a2) * (w1 + w2), dz1 - l2 * math.sin(a2) * (w1 + w2)
+    momentum = m1 * (z1 * dx1 - x1 * dz1) + m2 * (z2 * dx2 - x2 * dz2)
+    assert momentum == pytest.approx(impulse * z1, rel=1e-12)
+    assert dx2 * math.cos(a2) - dz2 * math.sin(a2) == pytest.approx(0.0, abs=1e-12)
+
+
+def test_foot_pose_rotates_the_sole_about_the_edge():
+    plant = TippingPlant(_config(initial_state=[0.3, 0.0, 0.0, 0.0]))
+    assert plant.foot_pose() == (0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0)  # flat
+    for _ in range(200):
+        plant.step()
+    phi = plant.phi
+    assert plant.pivot == 0.2 and 0.0 < phi < plant.fall_tilt
+    x, y, z, w, qx, qy, qz = plant.foot_pose()
+    # The sole origin (under the ankle) stays 0.2 m from the toe, on the line pitched by φ.
+    assert math.hypot(0.2 - x, z) == pytest.approx(0.2, rel=1e-12)
+    assert math.atan2(z, 0.2 - x) == pytest.approx(phi, rel=1e-12)
+    # Rotation by φ about +y (REP 103: pitch forward positive).
+    assert (w, qx, qy, qz) == pytest.approx((math.cos(phi / 2), 0.0, math.sin(phi / 2), 0.0))
+    assert y == 0.0
