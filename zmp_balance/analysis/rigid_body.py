@@ -15,6 +15,7 @@ from __future__ import annotations
 import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -89,8 +90,11 @@ def closed_loop(plant: PlantEngine, design: LqDesign,
                 reference: ReferenceProfile | None = None, duration: float = 5.0,
                 control_rate_hz: float = 500.0,
                 limits: tuple[float, float] = (10.0, 30.0),
-                pushes: Sequence[Push] = ()) -> ClosedLoopRun:
+                pushes: Sequence[Push] = (), controller: Any = None) -> ClosedLoopRun:
     """Run the servo against ``plant`` for ``duration`` s of simulated time (see module doc).
+
+    ``controller``: anything with ``ServoController.step``'s form (e.g. a
+    ``control.mpc.SupportMpc`` on ``design``); default the LQ servo of ``design``.
 
     Step metrics (``analysis.simulation.step_metrics``) are filled in for a step reference
     when the run did not fall or diverge.
@@ -104,7 +108,7 @@ def closed_loop(plant: PlantEngine, design: LqDesign,
                          f"control_rate_hz = {control_rate_hz!r}")
     dt = every * h
     n = round(duration / dt) + 1
-    controller = ServoController(design.K, limits)
+    controller = controller if controller is not None else ServoController(design.K, limits)
     rows: list[tuple] = []  # one tuple per period: cheaper than writing numpy rows
     pending = sorted(pushes, key=lambda push: push.time)
     start = plant.time

@@ -207,6 +207,37 @@ def reference_run(mode: str, value: float, tipping: bool, rate_hz: float = 500.0
     return run_closed_loop(controller, plant, lambda _t: value, duration, rate_hz)
 
 
+def mujoco_largest_push(mode: str, direction: float, upper: float, rate_hz: float = 500.0,
+                        resolution: float = 1.0, settle: float = 4.0,
+                        log: list | None = None) -> float:
+    """As :func:`largest_recovered_push` on the MuJoCo engine (the generated default robot,
+    the foot free on the floor): a grid scan of hip pushes (``MujocoPlant.push_hip``) at
+    0.5 s, recovered as ``rigid_body.recovered`` says (never fell; over the last 0.5 s the CoP
+    within 5 mm of the reference 0 and the sole within 0.5 deg of flat), ``settle`` s after."""
+    from zmp_balance.analysis.rigid_body import Push, closed_loop, mujoco_factory, recovered
+    from zmp_balance.control.reference import ReferenceProfile
+
+    config = plant_config(engine="mujoco")
+    make_plant = mujoco_factory(config)
+    design = two_mass_servo_design(config.robot, rate_hz=rate_hz)
+    reference = ReferenceProfile("constant", value=0.0)
+    best = 0.0
+    impulse = resolution
+    while impulse <= upper + 1e-9:
+        controller = make_controller(mode, design, config)
+        run = closed_loop(make_plant(), design, reference, 0.5 + settle, rate_hz,
+                          config.acceleration_limits, [Push(0.5, hip=direction * impulse)],
+                          controller=controller)
+        ok = recovered(run)
+        if log is not None:
+            log.append((direction * impulse, ok, getattr(controller, "counters", None)))
+        if not ok:
+            break
+        best = impulse
+        impulse += resolution
+    return best
+
+
 def evaluate(rate_hz: float = 500.0, resolution: float = 0.5) -> list[dict[str, object]]:
     """Rows of the table in docs/support_constraints.md."""
     config = plant_config()
@@ -245,11 +276,26 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--rate", type=float, default=500.0, help="control rate [Hz]")
     parser.add_argument("--resolution", type=float, default=0.5,
                         help="grid step of the push scan [N*s]")
+    parser.add_argument("--mujoco", action="store_true",
+                        help="only the push scan on the MuJoCo engine (1 N*s grid)")
     args = parser.parse_args(argv)
     config = plant_config()
     forward, backward = capture_point_limit(config.robot, config.support_interval)
     print(f"capture-point limit (ankle strategy) of a hip push: forward {forward:.2f} N*s, "
           f"backward {backward:.2f} N*s (z_com {com_height(config.robot):.4f} m)")
+    if args.mujoco:
+        print("| engine | mode | largest fwd push [N·s] (fraction) "
+              "| largest bwd push [N·s] (fraction) | LQ fallbacks |")
+        print("|---|---|---|---|---|")
+        for mode in MODES:
+            log: list = []
+            fwd = mujoco_largest_push(mode, 1.0, 1.5 * forward, args.rate, log=log)
+            bwd = mujoco_largest_push(mode, -1.0, 3.0 * backward, args.rate, log=log)
+            fallbacks = sum(c.fallbacks for _, _, c in log if c is not None)
+            print(f"| mujoco | {mode} | {fwd:.1f} ({fwd / forward:.0%}) | "
+                  f"{bwd:.1f} ({bwd / backward:.0%}) | {fallbacks} in {len(log)} runs |",
+                  flush=True)
+        return 0
     rows = evaluate(args.rate, args.resolution)
     print("| mode | largest fwd push [N·s] (fraction) | largest bwd push [N·s] (fraction) "
           "| 0.1 m step: past foot [mm] / tilt [mrad] / final ZMP [m] "
