@@ -211,19 +211,47 @@ def test_mpc_needs_the_discrete_design(launcher):
     assert "Traceback" not in controller.stderr
 
 
-def test_a_running_mpc_refuses_the_continuous_design_and_rebuilds_on_a_new_margin(
+def test_the_mode_switches_at_run_time_and_the_mpc_rebuilds_off_the_control_path(
         launcher, observer):
-    live, topics = start_loop(launcher, observer, MPC)
+    live, topics = start_loop(launcher, observer, {"balance_mode": "lq"})
     node = "controller"
+
+    def diagnostics_after(t: float, **expected: str) -> dict[str, str]:
+        def match(items) -> bool:
+            values = diagnostic_values(items[-1][1])
+            return stamp(items[-1][1]) > t and all(values[k] == v for k, v in expected.items())
+        items = topics["control"].wait_for(match, processes=live, what=str(expected))
+        return diagnostic_values(items[-1][1])
+
+    # Stand at a reference the integrators hold (z, v != 0), so a swap that lost them shows.
+    target = 0.05
+    reference = observer.publisher(PointStamped, "zmp/reference")
+    observer.wait_for_subscribers("zmp/reference", processes=live)
+    reference.publish(point(target))
+    zmp = topics["zmp"]
+
+    def settled(items) -> bool:
+        recent = [m.point.x for _, m in items[-300:]]
+        return len(recent) == 300 and max(abs(x - target) for x in recent) < 5e-4
+
+    zmp.wait_for(settled, timeout=30.0, processes=live, what="settled at the reference")
+    start = len(zmp.items())
+    (result,) = observer.set_parameters(node, {"balance_mode": "mpc"}, processes=live)
+    assert result.successful, result.reason
+    diagnostics_after(time.time(), balance_mode="mpc", mpc_rebuilds="1")
     (result,) = observer.set_parameters(node, {"design": "continuous"}, processes=live)
     assert not result.successful and "design: discrete" in result.reason
     (result,) = observer.set_parameters(node, {"mpc.zmp_margin": 0.002}, processes=live)
     assert result.successful, result.reason
-    changed = time.time()
-    topics["control"].wait_for(
-        lambda items: stamp(items[-1][1]) > changed
-        and diagnostic_values(items[-1][1])["mpc_rebuilds"] == "1", processes=live,
-        what="the rebuilt MPC")
-    (result,) = observer.set_parameters(node, {"mpc.zmp_margin": 0.2}, processes=live)
-    assert not result.successful and "mpc.zmp_margin" in result.reason
+    diagnostics_after(time.time(), mpc_rebuilds="2")
+    (result,) = observer.set_parameters(node, {"mpc.zmp_margin": 0.009}, processes=live)
+    assert not result.successful and "reference_margin - 0.002" in result.reason
+    (result,) = observer.set_parameters(node, {"balance_mode": "lq"}, processes=live)
+    assert result.successful, result.reason
+    values = diagnostics_after(time.time(), balance_mode="lq")
+    assert values["watchdog"] == "active" and values["unsafe_commands"] == "0"
+    time.sleep(0.5)
+    # The robot stood still through three swaps: each carried the integrators over (no bump).
+    after = [m.point.x for _, m in zmp.items()[start:]]
+    assert len(after) > 500 and max(abs(x - target) for x in after) < 1e-3
     check_commands(topics["commands"])
