@@ -96,20 +96,32 @@ PUSH = 24.0
 """N·s forward at the hip: 62 % of the capture-point limit (the ankle alone could stop it), yet
 the LQ servo, which drives the ZMP past the toe, tips the foot (offline: it falls from
 23 N·s, the MPC recovers up to 32 N·s; docs/support_constraints.md)."""
+PUSH_BACK = -12.5
+"""N·s backward: 129 % of the backward limit (the heel is 5 cm behind the ankle), which only
+the upper body can add to (offline: the LQ servo falls from −12.5, the MPC up to −15.5 N·s)."""
+TILT = {PUSH: 0.25, PUSH_BACK: 2.0}
+"""Largest foot tilt [deg] the MPC's recovery may show over DDS (state and command up to
+~1 ms late): forward a touch of the toe; backward a brief tip on the heel that lands again
+(offline 0.27 deg; 0.3-0.4 deg measured over DDS). The LQ servo's foot passes 11.5 deg."""
 
 
-def test_the_push_is_within_the_capture_point_limit():
-    limit = capture_point_limit_forward()
-    assert limit == pytest.approx(38.67, abs=0.01)
-    assert 0.6 * limit < PUSH < 0.65 * limit
+def test_the_pushes_are_measured_against_the_capture_point_limit():
+    forward = capture_point_limit_forward()
+    assert forward == pytest.approx(38.67, abs=0.01)
+    assert 0.6 * forward < PUSH < 0.65 * forward
+    backward = forward * -HEEL / TOE  # the same LIPM bound with the ZMP at the heel
+    assert backward == pytest.approx(9.67, abs=0.01)
+    assert 1.25 * backward < -PUSH_BACK < 1.3 * backward
 
 
+@pytest.mark.parametrize("impulse", [PUSH, PUSH_BACK])
 @pytest.mark.parametrize("mode", ["lq", "mpc"])
-def test_a_hip_push_the_lq_servo_loses_and_the_mpc_recovers(launcher, observer, mode):
+def test_a_hip_push_the_lq_servo_loses_and_the_mpc_recovers(launcher, observer, mode, impulse):
     live, topics = start_loop(launcher, observer, {"balance_mode": mode})
     zmp = topics["zmp"]
     assert topics["fallen"].wait_for(processes=live)[-1][1].data is False
-    pushed = push_hip(observer, live, PUSH)
+    pushed = push_hip(observer, live, impulse)
+    edge = TOE if impulse > 0 else HEEL
     if mode == "lq":
         topics["fallen"].wait_for(lambda items: items[-1][1].data is True, timeout=10.0,
                                   processes=live, what="foot/fallen true")
@@ -121,20 +133,24 @@ def test_a_hip_push_the_lq_servo_loses_and_the_mpc_recovers(launcher, observer, 
         assert float(values["max_tilt_deg"]) > math.degrees(0.2)  # past the fall tilt
         # (Offline the foot first tips about the toe, then the LQ servo's swing back tips it
         # over the heel: max_tilt is the largest |tilt|.)
-        # While it rotated, the ZMP was the toe itself (the physics of an edge contact).
-        assert max(m.point.x for _, m in zmp.items()) == pytest.approx(TOE, abs=1e-9)
+        # While it rotated, the ZMP was the edge itself (the physics of an edge contact).
+        xs = [m.point.x for _, m in zmp.items()]
+        assert (max(xs) if impulse > 0 else min(xs)) == pytest.approx(edge, abs=1e-9)
         assert control_after(topics, pushed, live)["balance_mode"] == "lq"
         check_commands(topics["commands"])
         return
     items = zmp.wait_for(lambda items: stamp(items[-1][1]) > pushed + 6.0, timeout=30.0,
                          processes=live, what="6 s after the push")
     after = [(stamp(m), m.point.x) for _, m in items if stamp(m) > pushed]
-    assert max(x for _, x in after) > 0.1, "the push must load the toe"
+    if impulse > 0:
+        assert max(x for _, x in after) > 0.1, "the push must load the toe"
+    else:
+        assert min(x for _, x in after) < -0.03, "the push must load the heel"
     # Not fallen, and the foot stayed flat up to at most a touch of the toe: offline (no
     # delay) it never reaches the toe; over DDS the state and command arrive up to ~1 ms late
     # and the foot may tilt by a few 0.01 deg (the LQ servo's tips past 11.5 deg).
     values = foot_after(topics, pushed + 6.0, live)
-    assert values["fallen"] == "false" and float(values["max_tilt_deg"]) < 0.25, values
+    assert values["fallen"] == "false" and float(values["max_tilt_deg"]) < TILT[impulse], values
     assert topics["fallen"].latest().data is False
     # Back at the reference (the start, 0) in the sixth second.
     tail = [x for t, x in after if t > pushed + 5.0]
@@ -176,7 +192,9 @@ EVERY = 2
 
 def test_injected_solver_failures_fall_back_to_the_lq_law(launcher, observer):
     live, topics = start_loop(launcher, observer, {**MPC, "mpc.inject_failure_every": EVERY})
-    pushed = push_hip(observer, live, 15.0)  # a push either law recovers: QPs run for ~1 s
+    # Backward, 83 % of the ankle-strategy limit: either law recovers it (the LQ servo up to
+    # −12 N·s) and the MPC's constraints are active for ~0.4 s (about 180 QPs offline).
+    pushed = push_hip(observer, live, -8.0)
     topics["zmp"].wait_for(lambda items: stamp(items[-1][1]) > pushed + 5.0, timeout=30.0,
                            processes=live, what="5 s after the push")
     control = control_after(topics, pushed + 5.0, live)
@@ -185,7 +203,7 @@ def test_injected_solver_failures_fall_back_to_the_lq_law(launcher, observer):
     fallbacks = int(control["mpc_fallbacks"])
     solves = int(control["mpc_solves"])
     overruns = int(control["mpc_overruns"])
-    assert active >= 10, control
+    assert active >= 50, control
     # Every second solve raises: exactly half the QPs (rounded down) failed, each fell back to
     # the LQ law; the rest were solved or (a busy machine) overran the time budget.
     assert failures == active // EVERY, control
