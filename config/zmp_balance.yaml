@@ -40,6 +40,15 @@
       time_budget: 0.25         # a solve longer than this fraction of the period falls back to LQ
       slack_weight: 10000.0     # exact penalty of a soft-constraint violation [cost per m]
       inject_failure_every: 0   # test hook: every n-th solve fails (LQ fallback); 0: never
+    # ZMP input (docs/wrench_input.md): 'point' reads zmp/measured; 'wrench' computes the ZMP
+    # from foot force/torque sensors (plant_simulator's foot/wrench: at the ankle, on the sole).
+    zmp_source: point
+    wrench:
+      topics: [foot/wrench]     # WrenchStamped per foot sensor: one foot, or two (double support)
+      frame_ids: [foot_ft]      # expected header.frame_id of each (another one is rejected)
+      positions: [0.0, 0.0]     # each sensor origin [x, y] in frame_id, flat [x1, y1, x2, y2] [m]
+      heights: [0.0]            # each sensor origin above its sole [m]
+      min_normal_force: 20.0    # f_z <= this: foot out of contact; f_z < -this: rejected [N]
 
 /**/plant_simulator:
   ros__parameters:

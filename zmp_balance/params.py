@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import difflib
 import math
+import re
 from collections.abc import Iterable, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -32,6 +33,8 @@ __all__ = [
     "PlantConfig",
     "RobotParameters",
     "SetpointConfig",
+    "WrenchInput",
+    "WrenchSensor",
     "load_parameter_file",
     "parse_weight_matrix",
     "specs_for",
@@ -306,7 +309,7 @@ SCHEMA: tuple[ParamSpec, ...] = (
     _spec("support_interval", [-0.05, 0.2],
           "Foot support interval along x [heel, toe] in m, in frame_id", _ALL),
     _spec("frame_id", "base_footprint", "Frame of the ZMP points (x forward, on the floor)",
-          (PLANT, SETPOINT)),
+          (CONTROLLER, PLANT, SETPOINT)),
     # Controller design.
     _spec("weights.W", float(_DEFAULT_W.W), "Output weight W on the ZMP p, eq. (11)", _CTRL,
           min_value=0.0),
@@ -375,6 +378,27 @@ SCHEMA: tuple[ParamSpec, ...] = (
           "Engine point_mass: the foot rotates about its toe or heel when the ZMP reaches it "
           "and the robot falls past 0.2 rad (zmp_balance.plants.tipping); false: bolted down",
           (PLANT,)),
+    # ZMP input of the controller: a measured point or foot force/torque wrenches (issue 10;
+    # docs/wrench_input.md). Sensor i reads wrench.topics[i] in frame wrench.frame_ids[i].
+    _spec("zmp_source", "point",
+          "'point': zmp/measured (PointStamped) is the ZMP; 'wrench': the ZMP is computed from "
+          "the foot force/torque wrenches of wrench.topics (docs/wrench_input.md)",
+          (CONTROLLER,), choices=("point", "wrench"), read_only=True),
+    _spec("wrench.topics", ["foot/wrench"],
+          "zmp_source 'wrench': geometry_msgs/WrenchStamped topics, one per foot sensor (one "
+          "foot, or two in double support)", (CONTROLLER,), read_only=True),
+    _spec("wrench.frame_ids", ["foot_ft"],
+          "Expected header.frame_id of each wrench topic (another frame is rejected)",
+          (CONTROLLER,)),
+    _spec("wrench.positions", [0.0, 0.0],
+          "Each sensor frame's origin [x, y] in frame_id, flat [x1, y1, x2, y2] [m]; its axes "
+          "are frame_id's (x forward, z up, normal to the sole)", (CONTROLLER,)),
+    _spec("wrench.heights", [0.0],
+          "Each sensor frame's origin height above its sole [m]", (CONTROLLER,), min_value=0.0),
+    _spec("wrench.min_normal_force", 20.0,
+          "A foot with normal force f_z at or below this is out of contact [N]; f_z below "
+          "minus this is a faulty reading (rejected); no foot in contact: no ZMP, safe mode",
+          (CONTROLLER,), min_value=0.0),
     # Process: every node's main loop (zmp_balance.nodes.common.run); fixed after start.
     _spec("executor", "events",
           "rclpy executor: 'events' (rclpy.experimental.EventsExecutor, about half the CPU of "
@@ -523,6 +547,72 @@ def _limits(name: str, value: Any) -> tuple[float, float]:
     return float(limits[0]), float(limits[1])
 
 
+MAX_WRENCH_SENSORS = 2
+"""One foot, or both feet in double support."""
+
+_TOPIC_NAME = re.compile(r"^(~/|/)?[A-Za-z_][A-Za-z0-9_]*(/[A-Za-z_][A-Za-z0-9_]*)*$")
+
+
+@dataclass(frozen=True)
+class WrenchSensor:
+    """One foot force/torque sensor (``zmp_source: wrench``): its topic, the frame_id its
+    messages must carry, its origin (x, y) in ``frame_id`` [m] and its height above the sole
+    [m] (control/wrench.py: FootWrench)."""
+
+    topic: str = "foot/wrench"
+    frame_id: str = "foot_ft"
+    position: tuple[float, float] = (0.0, 0.0)
+    height: float = 0.0
+
+
+@dataclass(frozen=True)
+class WrenchInput:
+    """The ``wrench.*`` parameters: one or two sensors and the contact threshold [N]."""
+
+    sensors: tuple[WrenchSensor, ...] = (WrenchSensor(),)
+    min_normal_force: float = 20.0
+
+    @classmethod
+    def from_parameters(cls, values: Mapping[str, Any]) -> WrenchInput:
+        topics = values["wrench.topics"]
+        if (not isinstance(topics, list | tuple) or not 1 <= len(topics) <= MAX_WRENCH_SENSORS
+                or not all(isinstance(t, str) and _TOPIC_NAME.match(t) for t in topics)
+                or len(set(topics)) != len(topics)):
+            raise ParameterError("wrench.topics", topics,
+                                 f"must be 1 to {MAX_WRENCH_SENSORS} distinct ROS topic names "
+                                 f"(one foot, or two in double support)")
+        n = len(topics)
+        frames = values["wrench.frame_ids"]
+        if (not isinstance(frames, list | tuple) or len(frames) != n
+                or not all(isinstance(f, str) and f for f in frames)):
+            raise ParameterError("wrench.frame_ids", frames,
+                                 f"must be {n} non-empty frame name(s), one per wrench.topics")
+        positions = values["wrench.positions"]
+        if not isinstance(positions, list | tuple) or len(positions) != 2 * n:
+            raise ParameterError("wrench.positions", positions,
+                                 f"must be {2 * n} numbers, [x, y] per wrench.topics entry")
+        xy = _finite_vector("wrench.positions", positions, 2 * n)
+        heights = _finite_vector("wrench.heights", values["wrench.heights"])
+        if heights.size != n:
+            raise ParameterError("wrench.heights", values["wrench.heights"],
+                                 f"must be {n} number(s), one per wrench.topics entry")
+        if np.any(heights < 0.0):
+            raise ParameterError("wrench.heights", values["wrench.heights"],
+                                 "must be >= 0 (the sensor sits above its sole) [m]")
+        sensors = tuple(WrenchSensor(topics[i], frames[i], (float(xy[2 * i]),
+                                                            float(xy[2 * i + 1])),
+                                     float(heights[i])) for i in range(n))
+        return cls(sensors=sensors, min_normal_force=_non_negative(
+            "wrench.min_normal_force", values["wrench.min_normal_force"], " (a force in N)"))
+
+
+def _frame_id(values: Mapping[str, Any]) -> str:
+    frame = values["frame_id"]
+    if not isinstance(frame, str) or not frame:
+        raise ParameterError("frame_id", frame, "must be a non-empty string")
+    return frame
+
+
 @dataclass(frozen=True)
 class MpcOptions:
     """``mpc.*``: what :class:`zmp_balance.control.mpc.SupportMpc` needs beyond the design,
@@ -609,6 +699,9 @@ class ControllerConfig:
     resume_blend_time: float = 0.2
     balance_mode: str = "lq"
     mpc: MpcOptions = field(default_factory=MpcOptions)
+    zmp_source: str = "point"
+    wrench: WrenchInput = field(default_factory=WrenchInput)
+    frame_id: str = "base_footprint"
 
     @classmethod
     def from_parameters(cls, values: Mapping[str, Any]) -> ControllerConfig:
@@ -640,6 +733,9 @@ class ControllerConfig:
             resume_blend_time=_non_negative("resume_blend_time", get("resume_blend_time")),
             balance_mode=mode,
             mpc=MpcOptions.from_parameters(v, support, margin if mode == "mpc" else None),
+            zmp_source=_choice(v, "zmp_source"),
+            wrench=WrenchInput.from_parameters(v),
+            frame_id=_frame_id(v),
         )
 
 

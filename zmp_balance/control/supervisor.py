@@ -14,6 +14,11 @@
 * **Measured ZMP and reference.** Non-finite → ignored and counted. References are clamped to
   ``support_interval`` shrunk by ``reference_margin`` (counted). Before any reference arrives
   the controller holds the first measured ZMP (clamped) as reference: starting up moves nothing.
+* **Foot wrenches** (``zmp_source: wrench``, :meth:`Supervisor.on_wrench`): each sensor's
+  wrench is checked (non-finite, wrong frame_id, normal force below −``min_normal_force``:
+  ignored and counted), and the normal-force-weighted ZMP of the feet in contact
+  (``control.wrench.combined_zmp``) is the measured ZMP. No foot in contact: no ZMP, the
+  measured one is dropped at once, so the watchdog sees a stale input.
 * **Watchdog** (:class:`Mode`): ``waiting`` until a joint state and a measured ZMP have both
   arrived: :meth:`Supervisor.tick` returns None and nothing is published (a robot must not be
   driven by a controller that has never seen it; its own command timeout holds it). ``active``:
@@ -44,6 +49,7 @@ from dataclasses import dataclass, field
 from enum import StrEnum
 
 from zmp_balance.control.law import ServoController, rest_command
+from zmp_balance.control.wrench import FootWrench, NoContactError, combined_zmp
 from zmp_balance.params import ControllerConfig
 
 __all__ = [
@@ -82,6 +88,14 @@ class Rejection(StrEnum):
     MISSING_JOINT = "missing_joint"
     LENGTH_MISMATCH = "length_mismatch"
     OUT_OF_RANGE = "out_of_range"
+    WRONG_FRAME = "wrong_frame"
+    NEGATIVE_NORMAL_FORCE = "negative_normal_force"
+
+
+JOINT_STATE_REJECTIONS = (Rejection.NON_FINITE, Rejection.MISSING_JOINT,
+                          Rejection.LENGTH_MISMATCH, Rejection.OUT_OF_RANGE)
+WRENCH_REJECTIONS = (Rejection.NON_FINITE, Rejection.WRONG_FRAME,
+                     Rejection.NEGATIVE_NORMAL_FORCE)
 
 
 class JointStateReader:
@@ -156,8 +170,12 @@ class SupervisorCounters:
     zmp_measurements: int = 0
     references: int = 0
     joint_state_rejected: dict[str, int] = field(
-        default_factory=lambda: dict.fromkeys((r.value for r in Rejection), 0))
+        default_factory=lambda: dict.fromkeys((r.value for r in JOINT_STATE_REJECTIONS), 0))
     zmp_rejected: int = 0
+    wrenches: int = 0
+    wrench_rejected: dict[str, int] = field(
+        default_factory=lambda: dict.fromkeys((r.value for r in WRENCH_REJECTIONS), 0))
+    no_contact: int = 0
     reference_rejected: int = 0
     reference_clamped: int = 0
     commands: int = 0
@@ -169,7 +187,7 @@ class SupervisorCounters:
     @property
     def rejected(self) -> int:
         return (sum(self.joint_state_rejected.values()) + self.zmp_rejected
-                + self.reference_rejected)
+                + self.reference_rejected + sum(self.wrench_rejected.values()))
 
 
 class LoopStats:
@@ -216,6 +234,9 @@ class Supervisor:
         self.reference_requested: float | None = None
         self.theta1 = self.theta2 = self.dtheta1 = self.dtheta2 = 0.0
         self.zmp = math.nan
+        self.zmp_y = math.nan  # lateral ZMP; only the wrench input measures it so far
+        self.in_contact = True  # False while the wrenches say that no foot is on the floor
+        self.feet_in_contact = 0
         self.state_time = -math.inf
         self.zmp_time = -math.inf
         self.last_tick = math.nan
@@ -234,6 +255,15 @@ class Supervisor:
         self.timeout = config.state_timeout
         self.damping = config.safe_mode_damping
         self.blend_time = config.resume_blend_time
+        sensors = config.wrench.sensors
+        if len(sensors) != len(getattr(self, "_wrench_sensors", sensors)):
+            raise ValueError("the number of wrench sensors cannot change at run time")
+        self._wrench_sensors = sensors
+        self.min_normal_force = config.wrench.min_normal_force
+        if not hasattr(self, "_feet"):
+            # Per sensor: (force, torque, arrival time) of the newest accepted wrench.
+            self._feet: list[tuple[tuple[float, float, float], tuple[float, float, float],
+                                   float] | None] = [None] * len(sensors)
         low, high = config.support_interval
         self.reference_bounds = (low + config.reference_margin, high - config.reference_margin)
         self.controller.set_limits(config.acceleration_limits)
@@ -263,6 +293,56 @@ class Supervisor:
         self.zmp_time = now
         self.counters.zmp_measurements += 1
         return None
+
+    def on_wrench(self, index: int, frame_id: str, force: Sequence[float],
+                  torque: Sequence[float], now: float) -> Rejection | None:
+        """A foot sensor's wrench (``zmp_source: wrench``): validate, then update the ZMP.
+
+        Rejected (and counted, the previous reading of that foot stays until it is older than
+        ``state_timeout``): a non-finite entry, a frame_id other than the sensor's, a normal
+        force below −``min_normal_force`` (no contact pulls on the floor and a foot hanging in
+        the air reads minus its own weight, which the threshold covers: a faulty reading).
+        Accepted: the combined ZMP (control/wrench.py) of every foot with f_z above
+        ``min_normal_force`` becomes the measured ZMP (x; y kept as ``zmp_y``), provided every
+        sensor has a reading no older than ``state_timeout`` (a silent foot's load is unknown,
+        and so is the ZMP: it goes stale as a missing zmp/measured would). When no foot is in
+        contact there is no ZMP: the measured ZMP is invalidated at once and the next tick
+        enters safe mode (a stale input), until a foot touches the floor again.
+        """
+        fx, fy, fz = force
+        tx, ty, tz = torque
+        if not (math.isfinite(fx) and math.isfinite(fy) and math.isfinite(fz)
+                and math.isfinite(tx) and math.isfinite(ty) and math.isfinite(tz)):
+            reason = Rejection.NON_FINITE
+        elif frame_id != self._wrench_sensors[index].frame_id:
+            reason = Rejection.WRONG_FRAME
+        elif fz < -self.min_normal_force:
+            reason = Rejection.NEGATIVE_NORMAL_FORCE
+        else:
+            reason = None
+        if reason is not None:
+            self.counters.wrench_rejected[reason.value] += 1
+            return reason
+        self.counters.wrenches += 1
+        feet = self._feet
+        feet[index] = ((fx, fy, fz), (tx, ty, tz), now)
+        wrenches = []
+        for sensor, reading in zip(self._wrench_sensors, feet, strict=True):
+            if reading is None or now - reading[2] > self.timeout:
+                return None  # a foot without a fresh reading: its load, and the ZMP, unknown
+            wrenches.append(FootWrench(reading[0], reading[1], sensor.position, sensor.height))
+        self.feet_in_contact = sum(w.force[2] > self.min_normal_force for w in wrenches)
+        try:
+            x, y = combined_zmp(wrenches, self.min_normal_force)
+        except NoContactError:
+            self.counters.no_contact += 1
+            if self.in_contact:
+                self.in_contact = False
+                self.zmp_time = -math.inf  # no ZMP: stale from now on
+            return None
+        self.in_contact = True
+        self.zmp_y = y
+        return self.on_zmp(x, now)
 
     def on_reference(self, x: float) -> Rejection | None:
         """Set p_ref (clamped). Returns NON_FINITE if ignored."""

@@ -4,7 +4,9 @@ Subscribes (relative names, so namespaces and remapping work):
   ``joint_states`` (sensor_msgs/JointState; joints found by name) and ``zmp/measured``
   (geometry_msgs/PointStamped, x) with best-effort depth-1 QoS; ``zmp/reference``
   (geometry_msgs/PointStamped, x; clamped to the support interval less ``reference_margin``)
-  reliable depth 10.
+  reliable depth 10. With ``zmp_source: wrench``, instead of ``zmp/measured``: each of
+  ``wrench.topics`` (geometry_msgs/WrenchStamped, best-effort depth 1), the ZMP computed from
+  them in the core (``Supervisor.on_wrench``, docs/wrench_input.md).
 Publishes:
   ``joint_acceleration_command`` (std_msgs/Float64MultiArray, data = [θ̈1, θ̈2] in
   ``joint_names`` order, rad/s², reliable depth 1), like a ros2_control forward command
@@ -12,7 +14,9 @@ Publishes:
   the header stamp of the joint_states sample the command was computed from (its age; the
   benchmarks' latency correlation; forward command controllers read only ``data``);
   ``diagnostics`` (diagnostic_msgs/DiagnosticArray, reliable depth 10) at
-  ``diagnostics_rate_hz``.
+  ``diagnostics_rate_hz``; with ``zmp_source: wrench``, ``zmp/estimated``
+  (geometry_msgs/PointStamped in ``frame_id``: x, y of the ZMP the controller uses, z = 0; the
+  stamp of the wrench that completed it; reliable depth 1) for every ZMP computed.
 
 ``balance_mode: lq`` (the default) commands the LQ servo u = −K x; ``balance_mode: mpc`` the
 support MPC (``zmp_balance.control.mpc.SupportMpc``, docs/support_constraints.md): the LQ law
@@ -43,7 +47,7 @@ from typing import Any
 
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
-from geometry_msgs.msg import PointStamped
+from geometry_msgs.msg import PointStamped, WrenchStamped
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.node import Node
 from rclpy.serialization import deserialize_message
@@ -57,6 +61,7 @@ from zmp_balance.control.supervisor import LoopStats, Mode, Supervisor, Throttle
 from zmp_balance.nodes.common import (
     COMMAND_QOS,
     RELIABLE_QOS,
+    SENSOR_PUBLISH_QOS,
     SENSOR_SUBSCRIBE_QOS,
     declare_parameters,
     plain,
@@ -65,9 +70,10 @@ from zmp_balance.nodes.common import (
 )
 from zmp_balance.params import CONTROLLER, ControllerConfig, ParameterError
 
-__all__ = ["ControllerNode", "design_for", "main", "point_stamped_x"]
+__all__ = ["ControllerNode", "design_for", "main", "point_stamped_x", "wrench_stamped_fields"]
 
-READ_ONLY = ("joint_names", "control_rate_hz", "loop_mode", "diagnostics_rate_hz")
+READ_ONLY = ("joint_names", "control_rate_hz", "loop_mode", "diagnostics_rate_hz",
+             "zmp_source", "wrench.topics")
 """Fixed after start: they shape the node's timers and name lookup."""
 
 REDESIGN = ("robot.", "weights.", "design", "allow_l2_zero")
@@ -125,6 +131,30 @@ def build_mpc(config: ControllerConfig, design: LqDesign) -> SupportMpc:
                                                     f"{error}") from None
 
 
+_CDR_SIX = {0: struct.Struct(">6d"), 1: struct.Struct("<6d")}
+_CDR_STAMP = {0: struct.Struct(">iI"), 1: struct.Struct("<iI")}
+
+
+def wrench_stamped_fields(raw: bytes) -> tuple[int, int, str, tuple[float, ...]]:
+    """(stamp sec, nanosec, header.frame_id, (f_x, f_y, f_z, τ_x, τ_y, τ_z)) of a serialized
+    geometry_msgs/WrenchStamped, read in place (the layout of :func:`point_stamped_x`, with
+    six float64 after the header). ValueError for another encoding, a short buffer or a
+    frame_id that is not NUL-terminated UTF-8: the caller then deserializes the message."""
+    if len(raw) < 16 or raw[0] != 0 or raw[1] > 1:
+        raise ValueError("not a plain CDR buffer")
+    little = raw[1]
+    sec, nanosec = _CDR_STAMP[little].unpack_from(raw, 4)
+    (length,) = _CDR_UINT32[little].unpack_from(raw, 12)
+    offset = 16 + length
+    if length == 0 or offset > len(raw) or raw[offset - 1] != 0:
+        raise ValueError("bad frame_id string")
+    frame_id = raw[16:offset - 1].decode()
+    offset += -(offset - 4) % 8
+    if offset + 48 > len(raw):
+        raise ValueError("buffer too short for a WrenchStamped")
+    return sec, nanosec, frame_id, _CDR_SIX[little].unpack_from(raw, offset)
+
+
 def _format_gain(design: LqDesign) -> str:
     return "[" + ", ".join("[" + ", ".join(f"{k:.9g}" for k in row) + "]"
                            for row in design.K) + "]"
@@ -179,8 +209,22 @@ class ControllerNode(Node):
         self._diag_pub = self.create_publisher(DiagnosticArray, "diagnostics", RELIABLE_QOS)
         self.create_subscription(JointState, "joint_states", self._on_joint_state,
                                  SENSOR_SUBSCRIBE_QOS)
-        self.create_subscription(PointStamped, "zmp/measured", self._on_zmp, SENSOR_SUBSCRIBE_QOS,
-                                 raw=True)
+        if config.zmp_source == "wrench":
+            self._estimated = PointStamped()
+            self._estimated.header.frame_id = config.frame_id
+            self._estimated_pub = self.create_publisher(PointStamped, "zmp/estimated",
+                                                        SENSOR_PUBLISH_QOS)
+            for index, sensor in enumerate(config.wrench.sensors):
+                self.create_subscription(
+                    WrenchStamped, sensor.topic,
+                    lambda raw, i=index: self._on_wrench(i, raw), SENSOR_SUBSCRIBE_QOS,
+                    raw=True)
+            zmp_input = " and ".join(s.topic for s in config.wrench.sensors)
+        else:
+            self.create_subscription(PointStamped, "zmp/measured", self._on_zmp,
+                                     SENSOR_SUBSCRIBE_QOS, raw=True)
+            zmp_input = "zmp/measured"
+        self._zmp_input = zmp_input
         self.create_subscription(PointStamped, "zmp/reference", self._on_reference, RELIABLE_QOS)
         self._on_state = config.loop_mode == "on_state"
         if self._on_state:
@@ -196,7 +240,7 @@ class ControllerNode(Node):
         self.get_logger().info(
             f"{law} ({config.design}, {config.control_rate_hz:g} Hz, loop_mode "
             f"{config.loop_mode}) K = {_format_gain(design)}; waiting for joint_states "
-            f"{list(config.joint_names)} and zmp/measured")
+            f"{list(config.joint_names)} and {zmp_input}")
 
     # -- inputs ----------------------------------------------------------------------------
 
@@ -222,6 +266,36 @@ class ControllerNode(Node):
         if self._sup.on_zmp(x, self._now()) is not None:
             self._warn("zmp", f"ignored a non-finite zmp/measured x = {x}; "
                               f"{self._sup.counters.zmp_rejected} so far")
+
+    def _on_wrench(self, index: int, raw: bytes) -> None:
+        # A raw subscription: the numbers are read from the CDR bytes (wrench_stamped_fields).
+        try:
+            sec, nanosec, frame, (fx, fy, fz, tx, ty, tz) = wrench_stamped_fields(raw)
+        except (ValueError, UnicodeDecodeError):
+            msg = deserialize_message(raw, WrenchStamped)
+            f, t = msg.wrench.force, msg.wrench.torque
+            sec, nanosec, frame = msg.header.stamp.sec, msg.header.stamp.nanosec, \
+                msg.header.frame_id
+            fx, fy, fz, tx, ty, tz = f.x, f.y, f.z, t.x, t.y, t.z
+        sup = self._sup
+        measured = sup.counters.zmp_measurements
+        rejection = sup.on_wrench(index, frame, (fx, fy, fz), (tx, ty, tz), self._now())
+        if rejection is not None:
+            sensor = self._config.wrench.sensors[index]
+            self._warn(f"wrench.{rejection.value}",
+                       f"ignored a {sensor.topic} wrench ({rejection.value}: frame "
+                       f"'{frame}' (expected '{sensor.frame_id}'), force [{fx}, {fy}, {fz}] "
+                       f"N, torque [{tx}, {ty}, {tz}] N*m); "
+                       f"{sup.counters.wrench_rejected[rejection.value]} so far")
+        elif sup.counters.zmp_measurements != measured:
+            point = self._estimated
+            point.header.stamp.sec, point.header.stamp.nanosec = sec, nanosec
+            point.point.x, point.point.y = sup.zmp, sup.zmp_y
+            self._estimated_pub.publish(point)
+        elif not sup.in_contact:
+            self._warn("no_contact", f"no foot in contact (normal force <= "
+                                     f"{self._config.wrench.min_normal_force:g} N): no ZMP, "
+                                     f"safe mode")
 
     def _on_reference(self, msg: PointStamped) -> None:
         x = msg.point.x
@@ -406,12 +480,17 @@ class ControllerNode(Node):
                                   f"(latest: {self._mpc_counters.last_fallback})")
         elif mode is Mode.RESUMING:
             level, message = DiagnosticStatus.WARN, "inputs back: blending into the LQ command"
+        elif mode is Mode.SAFE and not sup.in_contact:
+            level, message = (DiagnosticStatus.ERROR,
+                              "safe mode: no foot in contact, no ZMP; damping the joints, "
+                              "integrators frozen")
         elif mode is Mode.SAFE:
             level, message = (DiagnosticStatus.ERROR,
-                              f"safe mode: joint_states or zmp/measured older than "
+                              f"safe mode: joint_states or {self._zmp_input} older than "
                               f"{sup.timeout:g} s; damping the joints, integrators frozen")
         else:
-            level, message = DiagnosticStatus.WARN, "waiting for joint_states and zmp/measured"
+            level, message = (DiagnosticStatus.WARN,
+                              f"waiting for joint_states and {self._zmp_input}")
         self._fallbacks_seen = self._mpc_counters.fallbacks
         design = self._design
         spectral_abscissa = float(max(design.poles_s.real))
@@ -446,7 +525,18 @@ class ControllerNode(Node):
             "rejected_references": str(counters.reference_rejected),
             "references_clamped": str(counters.reference_clamped),
             **self._mpc_diagnostics(),
+            "zmp_source": self._config.zmp_source,
         }
+        if self._config.zmp_source == "wrench":
+            values.update({
+                "zmp_measured_y": _num(sup.zmp_y),
+                "in_contact": str(sup.in_contact).lower(),
+                "feet_in_contact": str(sup.feet_in_contact),
+                "wrenches": str(counters.wrenches),
+                "no_contact_wrenches": str(counters.no_contact),
+                "rejected_wrenches": str(sum(counters.wrench_rejected.values())),
+                **{f"rejected_wrenches.{k}": str(v) for k, v in counters.wrench_rejected.items()},
+            })
         status = DiagnosticStatus(level=level, name=f"{self.get_name()}: ZMP balance controller",
                                   message=message, hardware_id=self.get_fully_qualified_name(),
                                   values=[KeyValue(key=k, value=v) for k, v in values.items()])
