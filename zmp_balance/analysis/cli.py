@@ -9,6 +9,8 @@ Subcommands (each takes ``--json``: one JSON object on stdout and nothing else):
     waterbed  --omega-max W --s-band-db DB --length L [--g] [--plot FILE.png]
     sensitivity [--params FILE] [--plot FILE.png]
     compare   [--params FILE] [--plot FILE.png]
+    fit       --model FILE (URDF or MJCF) --ankle JOINT --waist JOINT
+              [--lateral-ankle JOINT --lateral-waist JOINT]
 
 ``--params FILE`` reads the controller's ROS 2 parameter YAML (``controller: ros__parameters:``
 or ``/**:``). Bad input (missing file, unknown key, bad value, bad argument) exits with status 2
@@ -542,6 +544,26 @@ def _compare_plot(config, path: str):
     return plot_head_to_head([(label, simulate_linear(d)) for label, d in loops], path)
 
 
+def _cmd_fit(args) -> dict:
+    from zmp_balance.analysis.fit import fit_model, parameter_yaml
+
+    fit = fit_model(args.model, args.ankle, args.waist, args.lateral_ankle, args.lateral_waist)
+    planes = [fit.sagittal] + ([fit.lateral] if fit.lateral is not None else [])
+    payload = {"model": fit.model, "note": fit.note,
+               "planes": {p.plane: p.as_dict() for p in planes}}
+    if not args.json:
+        command = " ".join(["zmp_analysis fit", f"--model {args.model}", f"--ankle {args.ankle}",
+                            f"--waist {args.waist}"]
+                           + ([f"--lateral-ankle {args.lateral_ankle}",
+                               f"--lateral-waist {args.lateral_waist}"]
+                              if args.lateral_ankle else []))
+        sys.stdout.write(parameter_yaml(fit, command))
+        for plane in planes:
+            for warning in plane.warnings:
+                sys.stderr.write(f"{PROG} fit: warning: {warning}\n")
+    return payload
+
+
 # --------------------------------------------------------------------------------------------
 # Entry point
 
@@ -617,6 +639,19 @@ def _parser() -> _Parser:
                        help="one-mass vs two-mass LQ servo over a sweep of tunings")
     p.add_argument("--plot", metavar="FILE.png", help="draw the ZMP step responses to this PNG")
     p.set_defaults(handler=_cmd_compare)
+
+    p = sub.add_parser("fit", parents=[common],
+                       help="two-mass parameters (m1, m2, l1, l2) of a URDF or MJCF robot, as "
+                            "the controller's parameter YAML (docs/fit.md)")
+    p.add_argument("--model", required=True, metavar="FILE",
+                   help="the robot: URDF (.urdf) or MJCF (.xml), loaded with MuJoCo")
+    p.add_argument("--ankle", required=True, metavar="JOINT",
+                   help="sagittal ankle hinge (pitch), between the foot and the lower body")
+    p.add_argument("--waist", required=True, metavar="JOINT",
+                   help="sagittal waist hinge (pitch), between the lower and the upper body")
+    p.add_argument("--lateral-ankle", metavar="JOINT", help="lateral ankle hinge (roll)")
+    p.add_argument("--lateral-waist", metavar="JOINT", help="lateral waist hinge (roll)")
+    p.set_defaults(handler=_cmd_fit)
     return parser
 
 
