@@ -285,3 +285,44 @@ def test_missing_or_unreadable_model_exits_2(tmp_path):
         generated_free = tmp_path / "g.xml"
         generated_free.write_text(robot_mjcf(PlantConfig.from_parameters({})))
         fit_model(generated_free, "foot_free", "waist_pitch")
+
+
+def test_sign_and_pose_problems_are_warned_about(tmp_path):
+    # Ankle pitch axis -y (positive angles pitch backward), waist axis +y (opposite), and the
+    # whole robot leaning 0.2 m forward at qpos0.
+    text = (THREE_D.replace('name="ankle_pitch" type="hinge" axis="0 1 0"',
+                            'name="ankle_pitch" type="hinge" axis="0 -1 0"')
+            .replace('<inertial pos="0 0 0.3" mass="25.0"',
+                     '<inertial pos="0.2 0 0.3" mass="25.0"'))
+    path = tmp_path / "warned.xml"
+    path.write_text(text)
+    fit = fit_model(path, "ankle_pitch", "waist_pitch").sagittal
+    assert len(fit.warnings) == 3
+    assert "point opposite ways" in fit.warnings[0]
+    assert "not +y" in fit.warnings[1]
+    assert "ahead of" in fit.warnings[2] or "behind" in fit.warnings[2]
+    result = run_cli("fit", "--model", str(path), "--ankle", "ankle_pitch", "--waist",
+                     "waist_pitch")
+    assert result.returncode == 0
+    assert result.stderr.count("warning:") == 3
+    assert result.stdout.count("#   WARNING: ") == 3
+
+
+def test_the_fitted_parameters_control_the_rods_robot_better_than_the_papers(tmp_path):
+    # The MuJoCo robot with each mass spread along its link (docs/mujoco.md's hardest
+    # mismatch). The controller designed for the fitted model settles; the one designed for the
+    # paper's point masses is still outside the 2 % band after 5 s (9.2 s in docs/mujoco.md).
+    from zmp_balance.analysis.rigid_body import closed_loop, controller_design, mujoco_factory
+    from zmp_balance.params import RobotParameters
+
+    config = PlantConfig.from_parameters({})
+    path = tmp_path / "rods.xml"
+    path.write_text(robot_mjcf(config, mass_distribution="rods"))
+    fitted = fit_model(path, "ankle_pitch", "waist_pitch").sagittal.robot
+    make = mujoco_factory(config, "rods")
+    runs = {name: closed_loop(make(), controller_design(robot=robot), duration=5.0).metrics
+            for name, robot in (("fit", fitted), ("paper", RobotParameters()))}
+    assert runs["paper"].settling_time is None
+    assert runs["fit"].settling_time is not None and runs["fit"].settling_time < 3.0
+    # Its rise time is the one the design promises on the nominal robot (1.70 s).
+    assert runs["fit"].rise_time == pytest.approx(1.70, rel=0.05)
