@@ -89,10 +89,11 @@ def step_run(launcher, observer, source: str, estimates: bool = False):
 
 
 REPEATS = 3
-"""Runs per source, interleaved. One run's undershoot varies by up to 20 % from DDS timing
-alone (point against point: 13.9-16.5 mm, offline 13.8 mm): a loop that misses ticks while
-the step starts undershoots more. So the undershoot compared is each source's least (its
-least disturbed run), rise and settling times are each source's median."""
+"""Runs per source, interleaved. On the shared 2-core machine one run in four or five is
+disturbed by the load (a loop that misses ticks while the step starts): its undershoot is
+15-27 mm instead of 13.8 mm, its rise time 5 % off, once not settled in 4.5 s; seen with
+both sources. So the undershoot compared is each source's least (its least disturbed run),
+rise and settling times are each source's median (robust to one disturbed run of three)."""
 
 
 def test_wrench_source_tracks_the_step_as_well_as_the_point_source(launcher, observer):
@@ -102,12 +103,11 @@ def test_wrench_source_tracks_the_step_as_well_as_the_point_source(launcher, obs
             results.append(step_run(launcher, observer, source, estimates=i == REPEATS - 1))
     assert all(values["zmp_source"] == "point" for _, values, _, _ in runs["point"])
     assert runs["point"][-1][3] == 0  # no zmp/estimated from a point-source controller
-    for metrics, values, _, _ in runs["wrench"]:
+    for _, values, _, _ in runs["wrench"]:
         assert values["zmp_source"] == "wrench"
         assert values["rejected_messages"] == "0" and values["watchdog"] == "active"
         assert int(values["wrenches"]) > 2000  # ~1 kHz for > 4.5 s
         assert float(values["zmp_measured_y"]) == 0.0  # the sagittal point masses
-        assert abs(metrics.zmp_final - STEP) < 0.02 * STEP
     # The controller's ZMP from foot/wrench is the plant's ZMP, sample for sample (same stamp;
     # the point-mass wrench is exact: docs/plant_simulator.md).
     pairs = runs["wrench"][-1][2]
@@ -117,13 +117,17 @@ def test_wrench_source_tracks_the_step_as_well_as_the_point_source(launcher, obs
     summary = {}
     for source, results in runs.items():
         metrics = [r[0] for r in results]
-        assert all(m.settling_time is not None for m in metrics), source
+        # A run still outside the 2 % band after 4.5 s counts as settling at infinity.
+        settling = [math.inf if m.settling_time is None else m.settling_time for m in metrics]
         summary[source] = {
             "rise_time": float(np.median([m.rise_time for m in metrics])),
-            "settling_time": float(np.median([m.settling_time for m in metrics])),
+            "settling_time": float(np.median(settling)),
             "undershoot": min(m.undershoot for m in metrics)}
         print(f"{source}: {summary[source]} (undershoots "
-              f"{[round(m.undershoot * 1000, 2) for m in metrics]} mm)")
+              f"{[round(m.undershoot * 1000, 2) for m in metrics]} mm; safe mode entries "
+              f"{[r[1]['safe_mode_entries'] for r in results]})")
+    final = float(np.median([r[0].zmp_final for r in runs["wrench"]]))
+    assert abs(final - STEP) < 0.02 * STEP, final
     for name, a in summary["point"].items():
         b = summary["wrench"][name]
         assert abs(b - a) <= 0.05 * a, (name, a, b)
@@ -183,13 +187,13 @@ def test_double_support_gives_the_combined_zmp_derived_by_hand(launcher, observe
 def test_bad_wrenches_are_rejected_and_no_contact_is_safe_mode(launcher, observer):
     diagnostics = observer.collect(DiagnosticArray, "diagnostics")
     controller = launcher.start("controller", parameters={
-        "zmp_source": "wrench", "state_timeout": 0.5, "diagnostics_rate_hz": 10.0})
+        "zmp_source": "wrench", "state_timeout": 1.0, "diagnostics_rate_hz": 10.0})
     live = [controller]
     joints = observer.publisher(JointState, "joint_states")
     feet = observer.publisher(WrenchStamped, "foot/wrench")
     observer.wait_for_subscribers("foot/wrench", processes=live)
     observer.wait_for_subscribers("joint_states", processes=live)
-    normal = {"fz": WEIGHT}
+    normal = {"fz": WEIGHT, "paused": False}
     lock = threading.Lock()
 
     def publish() -> None:  # a standing robot at 50 Hz
@@ -197,7 +201,8 @@ def test_bad_wrenches_are_rejected_and_no_contact_is_safe_mode(launcher, observe
                            velocity=[0.0, 0.0])
         joints.publish(state)
         with lock:
-            feet.publish(wrench("foot_ft", (0.0, 0.0, normal["fz"]), (0.0, 0.0, 0.0)))
+            if not normal["paused"]:
+                feet.publish(wrench("foot_ft", (0.0, 0.0, normal["fz"]), (0.0, 0.0, 0.0)))
 
     timer = observer.node.create_timer(0.02, publish)
     try:
@@ -208,11 +213,16 @@ def test_bad_wrenches_are_rejected_and_no_contact_is_safe_mode(launcher, observe
         bad = {"non_finite": wrench("foot_ft", (0.0, math.nan, WEIGHT), (0.0, 0.0, 0.0)),
                "wrong_frame": wrench("base_link", (0.0, 0.0, WEIGHT), (0.0, 0.0, 0.0)),
                "negative_normal_force": wrench("foot_ft", (0.0, 0.0, -300.0), (0.0, 0.0, 0.0))}
+        # The controller keeps one wrench (best effort, depth 1): the good stream pauses and
+        # the bad ones go 50 ms apart, so that none overwrites another before it is read.
+        with lock:
+            normal["paused"] = True
         for _ in range(3):
             for msg in bad.values():
-                with lock:
-                    feet.publish(msg)
-                time.sleep(0.005)
+                feet.publish(msg)
+                time.sleep(0.05)
+        with lock:
+            normal["paused"] = False
 
         def counted(items) -> bool:
             values = diagnostic_values(items[-1][1])
