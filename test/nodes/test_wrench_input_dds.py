@@ -180,6 +180,18 @@ def test_double_support_gives_the_combined_zmp_derived_by_hand(launcher, observe
         diagnostics.wait_for(
             lambda items: diagnostic_values(items[-1][1]).get("feet_in_contact") == "1",
             processes=live)
+        # Sensor positions change at run time (the left one 1 cm forward: its CoP too); a
+        # list that does not fit the two topics is refused, naming the parameter.
+        result = observer.set_parameters("controller", {
+            "wrench.positions": [0.03, 0.1, -0.01, -0.1]}, processes=live)[0]
+        assert result.successful, result.reason
+        estimated.wait_for(latest_at(0.06, 0.12), processes=live, what="the moved sensor")
+        result = observer.set_parameters("controller", {"wrench.positions": [0.0, 0.0]},
+                                         processes=live)[0]
+        assert not result.successful and "wrench.positions" in result.reason
+        result = observer.set_parameters("controller", {"wrench.topics": ["a/wrench"]},
+                                         processes=live)[0]
+        assert not result.successful  # read-only: the subscriptions are made at start
     finally:
         observer.node.destroy_timer(timer)
 
