@@ -14,14 +14,19 @@ from __future__ import annotations
 import difflib
 import math
 import re
-from collections.abc import Iterable, Mapping
-from dataclasses import dataclass, field
+from collections.abc import Iterable, Mapping, Sequence
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 __all__ = [
+    "LATERAL",
+    "LATERAL_PREFIX",
+    "LATERAL_ZMP_SIGN",
+    "PLANE_PARAMETERS",
+    "SAGITTAL",
     "SCHEMA",
     "SCHEMA_BY_NAME",
     "ControllerConfig",
@@ -37,6 +42,7 @@ __all__ = [
     "WrenchSensor",
     "load_parameter_file",
     "parse_weight_matrix",
+    "plane_values",
     "specs_for",
 ]
 
@@ -247,6 +253,23 @@ it settles."""
 MPC_MAX_BLOCKS = 40
 """Most ``mpc.blocks``: the QP has two variables per block and is solved every period."""
 
+SAGITTAL = "sagittal"
+LATERAL = "lateral"
+PLANE_CHOICES = ((SAGITTAL,), (SAGITTAL, LATERAL))
+"""The values ``planes`` may take."""
+LATERAL_PREFIX = "lateral."
+"""Prefix of the lateral plane's parameters: ``lateral.<name>`` for each PLANE_PARAMETERS name."""
+PLANE_PARAMETERS = ("robot.m1", "robot.m2", "robot.l1", "robot.l2", "joint_names",
+                    "support_interval", "weights.W", "weights.Q_tilde", "weights.R_tilde",
+                    "acceleration_limits", "initial_state", "joint_position_limits",
+                    "push.impulse")
+"""The parameters each plane has of its own (the sagittal plane's unprefixed, as before planes
+existed); everything else (robot.g, rates, timeouts, margins, design) is the robot's."""
+LATERAL_ZMP_SIGN = -1.0
+"""The lateral plane is the two-mass model of the sagittal plane in the roll angles, whose
+ZMP coordinate is p = LATERAL_ZMP_SIGN * y (docs/planes.md): a roll θ about +x takes a point
+at height z to y = −z sin θ (REP 103), where a pitch θ about +y takes it to x = +z sin θ."""
+
 CONTROLLER = "controller"
 PLANT = "plant_simulator"
 SETPOINT = "setpoint"
@@ -310,6 +333,45 @@ SCHEMA: tuple[ParamSpec, ...] = (
           "Foot support interval along x [heel, toe] in m, in frame_id", _ALL),
     _spec("frame_id", "base_footprint", "Frame of the ZMP points (x forward, on the floor)",
           (CONTROLLER, PLANT, SETPOINT)),
+    # Planes (issue 10; docs/planes.md): each plane is the two-mass servo on its own joint pair.
+    # The sagittal plane's parameters are the unprefixed ones above and below; the lateral
+    # plane's are the same names under "lateral." (PLANE_PARAMETERS).
+    _spec("planes", [SAGITTAL],
+          "Balanced planes: [sagittal] (ZMP x, pitch joints joint_names) or [sagittal, lateral] "
+          "(also ZMP y, roll joints lateral.joint_names; command [joint_names, "
+          "lateral.joint_names]; docs/planes.md)", (CONTROLLER, PLANT, ANALYSIS),
+          read_only=True),
+    _spec("lateral.robot.m1", 30.0, "Lateral plane: lower-body point mass m1 [kg]", _ROBOT,
+          min_value=0.0),
+    _spec("lateral.robot.m2", 40.0, "Lateral plane: upper-body point mass m2 [kg]", _ROBOT,
+          min_value=0.0),
+    _spec("lateral.robot.l1", 1.0, "Lateral plane: ankle (roll axis) to m1 [m]", _ROBOT,
+          min_value=0.0),
+    _spec("lateral.robot.l2", 0.5, "Lateral plane: m1 to m2 (from the waist roll axis) [m]",
+          _ROBOT, min_value=0.0),
+    _spec("lateral.joint_names", ["ankle_roll", "waist_roll"],
+          "Lateral plane joints [theta1 (ankle roll, lower link from vertical, about +x), "
+          "theta2 (waist roll, upper link relative to lower)]; positive roll moves the body "
+          "towards -y", (CONTROLLER, PLANT)),
+    _spec("lateral.support_interval", [-0.05, 0.05],
+          "Lateral plane: foot support interval along y [min y, max y] in m, in frame_id "
+          "(a left foot: [inner edge, outer edge])", (CONTROLLER, PLANT, ANALYSIS)),
+    _spec("lateral.weights.W", float(_DEFAULT_W.W), "Lateral plane: output weight W on the ZMP",
+          _CTRL, min_value=0.0),
+    _spec("lateral.weights.Q_tilde", [float(x) for x in np.diag(_DEFAULT_W.Q_tilde)],
+          "Lateral plane: state weight Q~ over [theta1, theta2, dtheta1, dtheta2, z, v]", _CTRL),
+    _spec("lateral.weights.R_tilde", [float(x) for x in np.diag(_DEFAULT_W.R_tilde)],
+          "Lateral plane: input weight R~ over [ddtheta1, ddtheta2]", _CTRL),
+    _spec("lateral.acceleration_limits", [10.0, 30.0],
+          "Lateral plane: per-joint |command| limit [ddtheta1, ddtheta2] in rad/s^2",
+          (CONTROLLER, PLANT), min_value=0.0),
+    _spec("lateral.initial_state", [0.0, 0.0, 0.0, 0.0],
+          "Lateral plane: initial [theta1, theta2, dtheta1, dtheta2] [rad, rad/s]", (PLANT,)),
+    _spec("lateral.joint_position_limits", [-0.5, 0.5, -1.5, 1.5],
+          "Lateral plane: [theta1_min, theta1_max, theta2_min, theta2_max] [rad]", (PLANT,)),
+    _spec("lateral.push.impulse", [0.1, 0.0],
+          "Lateral plane: velocity impulse [d dtheta1, d dtheta2] in rad/s of the "
+          "~/push_lateral service", (PLANT,)),
     # Controller design.
     _spec("weights.W", float(_DEFAULT_W.W), "Output weight W on the ZMP p, eq. (11)", _CTRL,
           min_value=0.0),
@@ -680,6 +742,50 @@ class MpcOptions:
                    inject_failure_every=every)
 
 
+def _planes(values: Mapping[str, Any]) -> tuple[str, ...]:
+    planes = values["planes"]
+    if not isinstance(planes, list | tuple) or tuple(planes) not in PLANE_CHOICES:
+        raise ParameterError("planes", planes,
+                             "must be [sagittal] or [sagittal, lateral]")
+    return tuple(planes)
+
+
+def plane_values(values: Mapping[str, Any], plane: str) -> dict[str, Any]:
+    """``values`` as the sagittal plane's parsers read them, for ``plane``: for the lateral
+    plane each PLANE_PARAMETERS name takes the value of its ``lateral.`` twin (and ``planes``
+    is [sagittal]: one plane), so one parser and one set of rules serve both planes."""
+    out = dict(values)
+    if plane == LATERAL:
+        for name in PLANE_PARAMETERS:
+            key = LATERAL_PREFIX + name
+            if key in values:
+                out[name] = values[key]
+        out["planes"] = [SAGITTAL]
+    return out
+
+
+def _lateral(parse: Any, values: Mapping[str, Any]) -> Any:
+    """``parse(plane_values(values, LATERAL))`` with the errors naming the ``lateral.`` key."""
+    try:
+        return parse(plane_values(values, LATERAL))
+    except ParameterError as error:
+        if error.name in PLANE_PARAMETERS:
+            raise ParameterError(LATERAL_PREFIX + error.name, error.value, error.rule) from None
+        raise
+
+
+def _mirrored(interval: tuple[float, float]) -> tuple[float, float]:
+    """A y interval as the lateral model's p = −y interval (LATERAL_ZMP_SIGN)."""
+    return -interval[1], -interval[0]
+
+
+def _distinct_joints(planes: Sequence[Any]) -> None:
+    names = [n for plane in planes for n in plane.joint_names]
+    if len(set(names)) != len(names):
+        raise ParameterError("lateral.joint_names", list(planes[-1].joint_names),
+                             f"must differ from joint_names {list(planes[0].joint_names)}")
+
+
 @dataclass(frozen=True)
 class ControllerConfig:
     """Everything the controller node (and ``zmp_analysis design/simulate``) needs."""
@@ -702,10 +808,36 @@ class ControllerConfig:
     zmp_source: str = "point"
     wrench: WrenchInput = field(default_factory=WrenchInput)
     frame_id: str = "base_footprint"
+    planes: tuple[str, ...] = (SAGITTAL,)
+    lateral: ControllerConfig | None = None
+    """With planes [sagittal, lateral]: the lateral plane's configuration, its own robot,
+    weights, joints, limits and support interval, in the lateral model's coordinate
+    p = LATERAL_ZMP_SIGN * y (so ``lateral.support_interval`` is the y interval mirrored)."""
+
+    def plane_configs(self) -> tuple[tuple[str, ControllerConfig], ...]:
+        """(plane, its configuration) for each balanced plane, in command order."""
+        if self.lateral is None:
+            return ((SAGITTAL, self),)
+        return ((SAGITTAL, self), (LATERAL, self.lateral))
 
     @classmethod
     def from_parameters(cls, values: Mapping[str, Any]) -> ControllerConfig:
         v = _values(CONTROLLER, values)
+        planes = _planes(v)
+        config = cls._plane_from(v)
+        if LATERAL not in planes:
+            return config
+        if config.balance_mode == "mpc":
+            raise ParameterError("balance_mode", "mpc",
+                                 "needs planes [sagittal]: the support MPC constrains the "
+                                 "sagittal ZMP only so far (docs/planes.md)")
+        lateral = _lateral(cls._plane_from, v)
+        lateral = replace(lateral, support_interval=_mirrored(lateral.support_interval))
+        _distinct_joints((config, lateral))
+        return replace(config, planes=planes, lateral=lateral)
+
+    @classmethod
+    def _plane_from(cls, v: Mapping[str, Any]) -> ControllerConfig:
         get = v.__getitem__
         support = _interval("support_interval", get("support_interval"))
         margin = _non_negative("reference_margin", get("reference_margin"))
@@ -793,10 +925,31 @@ class PlantConfig:
     mujoco: MujocoOptions = field(default_factory=MujocoOptions)
     wrench_frame_id: str = "foot_ft"
     tipping: bool = False
+    planes: tuple[str, ...] = (SAGITTAL,)
+    lateral: PlantConfig | None = None
+    """With planes [sagittal, lateral]: the lateral plant (second two-mass plant on the roll
+    joints), in the lateral model's coordinate p = LATERAL_ZMP_SIGN * y (docs/planes.md)."""
 
     @classmethod
     def from_parameters(cls, values: Mapping[str, Any]) -> PlantConfig:
         v = _values(PLANT, values)
+        planes = _planes(v)
+        config = cls._plane_from(v)
+        if LATERAL not in planes:
+            return config
+        if config.engine != "point_mass" or config.tipping:
+            raise ParameterError("planes", list(planes),
+                                 "[sagittal, lateral] needs engine point_mass without "
+                                 "point_mass.tipping so far (docs/planes.md)")
+        lateral = _lateral(cls._plane_from, v)
+        # Its own noise stream (the same seed would repeat the sagittal plane's noise).
+        lateral = replace(lateral, support_interval=_mirrored(lateral.support_interval),
+                          noise_seed=lateral.noise_seed + 1)
+        _distinct_joints((config, lateral))
+        return replace(config, planes=planes, lateral=lateral)
+
+    @classmethod
+    def _plane_from(cls, v: Mapping[str, Any]) -> PlantConfig:
         limits = _finite_vector("joint_position_limits", v["joint_position_limits"], 4)
         if not (limits[0] < limits[1] and limits[2] < limits[3]):
             raise ParameterError("joint_position_limits", v["joint_position_limits"],

@@ -366,8 +366,11 @@ class Supervisor:
 
     # -- the loop ------------------------------------------------------------------------
 
-    def tick(self, now: float) -> tuple[float, float] | None:
-        """The command for this period, or None while waiting for the first inputs."""
+    def tick(self, now: float, stale: bool | None = None) -> tuple[float, float] | None:
+        """The command for this period, or None while waiting for the first inputs.
+
+        ``stale``: whether the inputs are stale, decided by the caller (one watchdog for
+        several planes, ``control.planes.PlanesSupervisor``); None: this supervisor's own."""
         mode = self.mode
         if mode is Mode.WAITING:
             if self.state_time == -math.inf or self.zmp_time == -math.inf:
@@ -388,7 +391,9 @@ class Supervisor:
             u_prev1, u_prev2 = self.last_command
             self._v1 += u_prev1 * since
             self._v2 += u_prev2 * since
-        if now - self.state_time > self.timeout or now - self.zmp_time > self.timeout:
+        if stale is None:
+            stale = now - self.state_time > self.timeout or now - self.zmp_time > self.timeout
+        if stale:
             if mode is not Mode.SAFE:
                 self.mode = Mode.SAFE
                 self.counters.safe_mode_entries += 1

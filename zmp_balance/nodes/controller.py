@@ -2,15 +2,18 @@
 
 Subscribes (relative names, so namespaces and remapping work):
   ``joint_states`` (sensor_msgs/JointState; joints found by name) and ``zmp/measured``
-  (geometry_msgs/PointStamped, x) with best-effort depth-1 QoS; ``zmp/reference``
-  (geometry_msgs/PointStamped, x; clamped to the support interval less ``reference_margin``)
-  reliable depth 10. With ``zmp_source: wrench``, instead of ``zmp/measured``: each of
-  ``wrench.topics`` (geometry_msgs/WrenchStamped, best-effort depth 1), the ZMP computed from
+  (geometry_msgs/PointStamped, x; and y with ``planes: [sagittal, lateral]``) with
+  best-effort depth-1 QoS; ``zmp/reference`` (geometry_msgs/PointStamped, x (and y); each
+  clamped to its plane's support interval less ``reference_margin``) reliable depth 10.
+  With ``zmp_source: wrench``, instead of ``zmp/measured``: each of ``wrench.topics``
+  (geometry_msgs/WrenchStamped, best-effort depth 1), the ZMP computed from
   them in the core (``Supervisor.on_wrench``, docs/wrench_input.md).
 Publishes:
   ``joint_acceleration_command`` (std_msgs/Float64MultiArray, data = [θ̈1, θ̈2] in
-  ``joint_names`` order, rad/s², reliable depth 1), like a ros2_control forward command
-  controller on acceleration interfaces; ``layout.dim[0].label`` is ``joints@<sec>.<nanosec>``,
+  ``joint_names`` order, rad/s², reliable depth 1; with ``planes: [sagittal, lateral]``
+  [θ̈1, θ̈2 of joint_names, θ̈1, θ̈2 of lateral.joint_names], docs/planes.md), like a
+  ros2_control forward command controller on acceleration interfaces;
+  ``layout.dim[0].label`` is ``joints@<sec>.<nanosec>``,
   the header stamp of the joint_states sample the command was computed from (its age; the
   benchmarks' latency correlation; forward command controllers read only ``data``);
   ``diagnostics`` (diagnostic_msgs/DiagnosticArray, reliable depth 10) at
@@ -57,6 +60,7 @@ from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 from zmp_balance.control.design import LqDesign, LqDesignError, two_mass_servo_design
 from zmp_balance.control.law import ServoController
 from zmp_balance.control.mpc import MpcCounters, SupportMpc, support_mpc_for
+from zmp_balance.control.planes import PlanesSupervisor
 from zmp_balance.control.supervisor import LoopStats, Mode, Supervisor, Throttle
 from zmp_balance.nodes.common import (
     COMMAND_QOS,
@@ -68,15 +72,23 @@ from zmp_balance.nodes.common import (
     read_parameters,
     run,
 )
-from zmp_balance.params import CONTROLLER, ControllerConfig, ParameterError
+from zmp_balance.params import (
+    CONTROLLER,
+    LATERAL_PREFIX,
+    LATERAL_ZMP_SIGN,
+    ControllerConfig,
+    ParameterError,
+)
 
-__all__ = ["ControllerNode", "design_for", "main", "point_stamped_x", "wrench_stamped_fields"]
+__all__ = ["ControllerNode", "design_for", "main", "point_stamped_x", "point_stamped_xy",
+           "wrench_stamped_fields"]
 
 READ_ONLY = ("joint_names", "control_rate_hz", "loop_mode", "diagnostics_rate_hz",
-             "zmp_source", "wrench.topics")
+             "zmp_source", "wrench.topics", "planes", "lateral.joint_names")
 """Fixed after start: they shape the node's timers and name lookup."""
 
-REDESIGN = ("robot.", "weights.", "design", "allow_l2_zero")
+REDESIGN = ("robot.", "weights.", "design", "allow_l2_zero", "lateral.robot.",
+            "lateral.weights.")
 """A change of a parameter starting with one of these re-designs K."""
 
 REBUILD_MPC = (*REDESIGN, "balance_mode", "mpc.", "support_interval")
@@ -91,6 +103,11 @@ def design_for(config: ControllerConfig) -> LqDesign:
     """The LQ servo of ``config``: discrete at control_rate_hz, or continuous."""
     rate = config.control_rate_hz if config.design == "discrete" else None
     return two_mass_servo_design(config.robot, config.weights, rate)
+
+
+def lateral_design_for(config: ControllerConfig) -> LqDesign | None:
+    """The lateral plane's LQ servo (its own robot and weights), None with one plane."""
+    return None if config.lateral is None else design_for(config.lateral)
 
 
 _CDR_UINT32 = {0: struct.Struct(">I"), 1: struct.Struct("<I")}
@@ -117,6 +134,23 @@ def point_stamped_x(raw: bytes) -> float:
     if offset + 24 > len(raw):
         raise ValueError("buffer too short for a PointStamped")
     return _CDR_FLOAT64[little].unpack_from(raw, offset)[0]
+
+
+_CDR_XY = {0: struct.Struct(">2d"), 1: struct.Struct("<2d")}
+
+
+def point_stamped_xy(raw: bytes) -> tuple[float, float]:
+    """(point.x, point.y) of a serialized PointStamped, read in place (the layout of
+    :func:`point_stamped_x`); ValueError as there."""
+    if len(raw) < 16 or raw[0] != 0 or raw[1] > 1:
+        raise ValueError("not a plain CDR buffer")
+    little = raw[1]
+    (length,) = _CDR_UINT32[little].unpack_from(raw, 12)
+    offset = 16 + length
+    offset += -(offset - 4) % 8
+    if offset + 24 > len(raw):
+        raise ValueError("buffer too short for a PointStamped")
+    return _CDR_XY[little].unpack_from(raw, offset)
 
 
 def build_mpc(config: ControllerConfig, design: LqDesign) -> SupportMpc:
@@ -169,12 +203,15 @@ class ControllerNode(Node):
     def setup(self) -> None:
         values = read_parameters(self, CONTROLLER)
         config = ControllerConfig.from_parameters(values)
+        prefix = ""
         try:
             design = design_for(config)
+            prefix = LATERAL_PREFIX
+            lateral_design = lateral_design_for(config)
         except LqDesignError as error:
-            weights = {k: values[f"weights.{k}"] for k in ("W", "Q_tilde", "R_tilde")}
-            raise ParameterError("weights", weights, f"no LQ design ({config.design}): "
-                                                     f"{error}") from None
+            weights = {k: values[f"{prefix}weights.{k}"] for k in ("W", "Q_tilde", "R_tilde")}
+            raise ParameterError(f"{prefix}weights", weights, f"no LQ design ({config.design}): "
+                                                              f"{error}") from None
         declare_parameters(self, CONTROLLER, values, READ_ONLY)
         self._values = values
         self._config = config
@@ -182,7 +219,19 @@ class ControllerNode(Node):
         self._servo = ServoController(design.K, config.acceleration_limits)
         # balance_mode mpc: the MPC, built here before any timer runs (tens of ms).
         self._mpc = build_mpc(config, design) if config.balance_mode == "mpc" else None
-        self._sup = Supervisor(config, self._mpc if self._mpc is not None else self._servo)
+        # One Supervisor per plane under one watchdog (control/planes.py); _sup is the
+        # sagittal plane's (the MPC, when chosen, is its law).
+        self._lateral_design = lateral_design
+        self._lateral_servo = (ServoController(lateral_design.K,
+                                               config.lateral.acceleration_limits)
+                               if lateral_design is not None and config.lateral is not None
+                               else None)
+        controllers = [self._mpc if self._mpc is not None else self._servo]
+        if self._lateral_servo is not None:
+            controllers.append(self._lateral_servo)
+        self._planes = PlanesSupervisor(config, controllers)
+        self._sup: Supervisor = self._planes.sagittal
+        self._lateral = self._planes.lateral
         self._mpc_counters = self._mpc.counters if self._mpc is not None else MpcCounters()
         self._mpc_generation = 0  # of the newest MPC requested; a worker's older one is dropped
         self._mpc_ready: tuple[int, SupportMpc, LqDesign] | None = None
@@ -192,17 +241,18 @@ class ControllerNode(Node):
         self._fallbacks_seen = 0
         self._stats = LoopStats()
         self._throttle = Throttle(WARN_PERIOD)
-        self._pending: tuple[dict[str, Any], ControllerConfig, LqDesign | None, bool] | None = \
-            None
+        self._pending: tuple[dict[str, Any], ControllerConfig, LqDesign | None,
+                             LqDesign | None, bool] | None = None
         self._gain_updates = 0
         self._now = time.perf_counter
         self._started = self._now()
         self._last_diag = self._started
 
         self._cmd = Float64MultiArray()
-        self._cmd.layout.dim = [MultiArrayDimension(label="joints", size=2, stride=2)]
+        joints = 2 * len(config.planes)
+        self._cmd.layout.dim = [MultiArrayDimension(label="joints", size=joints, stride=joints)]
         self._cmd_dim = self._cmd.layout.dim[0]  # label: stamp of the joint state used
-        self._cmd.data = [0.0, 0.0]
+        self._cmd.data = [0.0] * joints
         self._cmd_data = self._cmd.data  # array('d'): written in place each tick
         self._cmd_pub = self.create_publisher(Float64MultiArray, "joint_acceleration_command",
                                               COMMAND_QOS)
@@ -237,20 +287,27 @@ class ControllerNode(Node):
         self.add_post_set_parameters_callback(self._apply_parameters)
         law = ("LQ servo + support MPC (balance_mode mpc)" if self._mpc is not None
                else "LQ servo")
+        joint_names = list(config.joint_names)
+        lateral_text = ""
+        if lateral_design is not None and config.lateral is not None:
+            joint_names += list(config.lateral.joint_names)
+            lateral_text = f", lateral K = {_format_gain(lateral_design)}"
         self.get_logger().info(
             f"{law} ({config.design}, {config.control_rate_hz:g} Hz, loop_mode "
-            f"{config.loop_mode}) K = {_format_gain(design)}; waiting for joint_states "
-            f"{list(config.joint_names)} and {zmp_input}")
+            f"{config.loop_mode}) K = {_format_gain(design)}{lateral_text}; waiting for "
+            f"joint_states {joint_names} and {zmp_input}")
 
     # -- inputs ----------------------------------------------------------------------------
 
     def _on_joint_state(self, msg: JointState) -> None:
-        rejection = self._sup.on_joint_state(msg.name, msg.position, msg.velocity, self._now())
-        if rejection is not None:
+        rejected = self._planes.on_joint_state(msg.name, msg.position, msg.velocity,
+                                               self._now())
+        if rejected is not None:
+            sup, rejection = rejected
             self._warn(f"joint_states.{rejection.value}",
                        f"ignored a joint_states message ({rejection.value}: "
-                       f"{self._sup.reader.last_detail}); "
-                       f"{self._sup.counters.joint_state_rejected[rejection.value]} so far")
+                       f"{sup.reader.last_detail}); "
+                       f"{sup.counters.joint_state_rejected[rejection.value]} so far")
             return
         stamp = msg.header.stamp
         self._cmd_dim.label = f"joints@{stamp.sec}.{stamp.nanosec:09d}"
@@ -259,6 +316,9 @@ class ControllerNode(Node):
 
     def _on_zmp(self, raw: bytes) -> None:
         # A raw subscription: only x is read, no PointStamped is built (see point_stamped_x).
+        if self._lateral is not None:
+            self._on_zmp_xy(raw)
+            return
         try:
             x = point_stamped_x(raw)
         except ValueError:
@@ -266,6 +326,18 @@ class ControllerNode(Node):
         if self._sup.on_zmp(x, self._now()) is not None:
             self._warn("zmp", f"ignored a non-finite zmp/measured x = {x}; "
                               f"{self._sup.counters.zmp_rejected} so far")
+
+    def _on_zmp_xy(self, raw: bytes) -> None:
+        try:
+            x, y = point_stamped_xy(raw)
+        except ValueError:
+            point = deserialize_message(raw, PointStamped).point
+            x, y = point.x, point.y
+        rejected = self._planes.on_zmp(x, y, self._now())
+        if rejected is not None:
+            sup = rejected[0]
+            self._warn("zmp", f"ignored a non-finite zmp/measured (x, y) = ({x}, {y}); "
+                              f"{sup.counters.zmp_rejected} so far")
 
     def _on_wrench(self, index: int, raw: bytes) -> None:
         # A raw subscription: the numbers are read from the CDR bytes (wrench_stamped_fields).
@@ -279,7 +351,8 @@ class ControllerNode(Node):
             fx, fy, fz, tx, ty, tz = f.x, f.y, f.z, t.x, t.y, t.z
         sup = self._sup
         measured = sup.counters.zmp_measurements
-        rejection = sup.on_wrench(index, frame, (fx, fy, fz), (tx, ty, tz), self._now())
+        rejection = self._planes.on_wrench(index, frame, (fx, fy, fz), (tx, ty, tz),
+                                           self._now())
         if rejection is not None:
             sensor = self._config.wrench.sensors[index]
             self._warn(f"wrench.{rejection.value}",
@@ -299,6 +372,9 @@ class ControllerNode(Node):
 
     def _on_reference(self, msg: PointStamped) -> None:
         x = msg.point.x
+        if self._lateral is not None:
+            self._on_reference_xy(x, msg.point.y)
+            return
         clamped_before = self._sup.counters.reference_clamped
         if self._sup.on_reference(x) is not None:
             self._warn("reference", f"ignored a non-finite zmp/reference x = {x}; "
@@ -308,6 +384,26 @@ class ControllerNode(Node):
             self._warn("reference_clamped", f"zmp/reference x = {x:.4g} m clamped to "
                                             f"[{low:.4g}, {high:.4g}] m (support_interval less "
                                             f"reference_margin)")
+
+    def _on_reference_xy(self, x: float, y: float) -> None:
+        sups = self._planes.supervisors
+        clamped_before = [s.counters.reference_clamped for s in sups]
+        rejected = self._planes.on_reference(x, y)
+        if rejected is not None:
+            self._warn("reference", f"ignored a non-finite zmp/reference (x, y) = ({x}, {y}); "
+                                    f"{rejected[0].counters.reference_rejected} so far")
+        elif [s.counters.reference_clamped for s in sups] != clamped_before:
+            (lx, hx), (ly, hy) = self._sup.reference_bounds, self._lateral_bounds()
+            self._warn("reference_clamped", f"zmp/reference (x, y) = ({x:.4g}, {y:.4g}) m "
+                                            f"clamped to x in [{lx:.4g}, {hx:.4g}] m, y in "
+                                            f"[{ly:.4g}, {hy:.4g}] m (support intervals less "
+                                            f"reference_margin)")
+
+    def _lateral_bounds(self) -> tuple[float, float]:
+        """The lateral reference bounds in y (the lateral supervisor's are in p = −y)."""
+        assert self._lateral is not None
+        a, b = (LATERAL_ZMP_SIGN * v for v in self._lateral.reference_bounds)
+        return (a, b) if a <= b else (b, a)
 
     def _warn(self, key: str, message: str) -> None:
         if self._throttle.due(key, self._now()):
@@ -319,10 +415,13 @@ class ControllerNode(Node):
         if self._mpc_ready is not None:
             self._swap_mpc()
         start = self._now()
-        command = self._sup.tick(start)
+        command = self._planes.tick(start)
         if command is not None:
             data = self._cmd_data
-            data[0], data[1] = command
+            if self._lateral is None:
+                data[0], data[1] = command
+            else:
+                data[0], data[1], data[2], data[3] = command
             self._cmd_pub.publish(self._cmd)
             self._stats.record(start, self._now() - start)
 
@@ -339,27 +438,31 @@ class ControllerNode(Node):
         merged.update({p.name: plain(p.value) for p in parameters})
         try:
             config = ControllerConfig.from_parameters(merged)
-            design = None
+            design = lateral_design = None
             if any(p.name.startswith(REDESIGN) for p in parameters):
                 design = design_for(config)
+                lateral_design = lateral_design_for(config)
         except ParameterError as error:
             return SetParametersResult(successful=False, reason=str(error))
         except (LqDesignError, ValueError) as error:
             names = ", ".join(p.name for p in parameters)
             return SetParametersResult(successful=False,
                                        reason=f"no LQ design with {names}: {error}")
-        self._pending = (merged, config, design,
+        self._pending = (merged, config, design, lateral_design,
                          any(p.name.startswith(REBUILD_MPC) for p in parameters))
         return SetParametersResult(successful=True)
 
     def _apply_parameters(self, parameters: list) -> None:
         if self._pending is None:
             return
-        merged, config, design, rebuild = self._pending
+        merged, config, design, lateral_design, rebuild = self._pending
         self._pending = None
         self._values, self._config = merged, config
-        self._sup.configure(config)
+        self._planes.configure(config)
         names = [p.name for p in parameters]
+        if lateral_design is not None and self._lateral_servo is not None:
+            self._lateral_servo.set_gain(lateral_design.K)
+            self._lateral_design = lateral_design
         if config.balance_mode == "mpc":
             if rebuild:
                 # The running law keeps commanding until the new MPC is built (worker thread).
@@ -458,6 +561,10 @@ class ControllerNode(Node):
             "mpc_build_error": self._mpc_build_error,
         }
 
+    @staticmethod
+    def _lateral_diagnostics(sup: Supervisor, design: LqDesign) -> dict[str, str]:
+        return {LATERAL_PREFIX + k: v for k, v in _lateral_keys(sup, design).items()}
+
     def _publish_diagnostics(self) -> None:
         if self._mpc_ready is not None and self._sup.mode is Mode.WAITING:
             self._swap_mpc()  # no tick runs while waiting (loop_mode on_state)
@@ -517,7 +624,7 @@ class ControllerNode(Node):
             "unsafe_commands": str(counters.unsafe_commands),
             "safe_mode_entries": str(counters.safe_mode_entries),
             "resumes": str(counters.resumes),
-            "rejected_messages": str(counters.rejected),
+            "rejected_messages": str(sum(s.counters.rejected for s in self._planes.supervisors)),
             "rejected_joint_states": str(sum(counters.joint_state_rejected.values())),
             **{f"rejected_joint_states.{k}": str(v)
                for k, v in counters.joint_state_rejected.items()},
@@ -527,6 +634,9 @@ class ControllerNode(Node):
             **self._mpc_diagnostics(),
             "zmp_source": self._config.zmp_source,
         }
+        if self._lateral is not None and self._lateral_design is not None:
+            values["planes"] = ",".join(self._config.planes)
+            values.update(self._lateral_diagnostics(self._lateral, self._lateral_design))
         if self._config.zmp_source == "wrench":
             values.update({
                 "zmp_measured_y": _num(sup.zmp_y),
@@ -543,6 +653,30 @@ class ControllerNode(Node):
         array_msg = DiagnosticArray(status=[status])
         array_msg.header.stamp = self.get_clock().now().to_msg()
         self._diag_pub.publish(array_msg)
+
+
+def _lateral_keys(sup: Supervisor, design: LqDesign) -> dict[str, str]:
+    """The lateral plane's diagnostics, in y (the supervisor's p = −y turned back)."""
+    counters = sup.counters
+    sign = LATERAL_ZMP_SIGN
+    reference = sup.reference if sup.reference is not None else math.nan
+    return {
+        "gain_K": _format_gain(design),
+        "closed_loop_max_real_pole": f"{float(max(design.poles_s.real)):.6g}",
+        "reference": _num(sign * reference),
+        "zmp_measured": _num(sign * sup.zmp),
+        "integrator_z": _num(sup.controller.z),
+        "integrator_v": _num(sup.controller.v),
+        "saturated": str(sup.saturated).lower(),
+        "saturated_commands": str(counters.saturated),
+        "unsafe_commands": str(counters.unsafe_commands),
+        "rejected_joint_states": str(sum(counters.joint_state_rejected.values())),
+        **{f"rejected_joint_states.{k}": str(v)
+           for k, v in counters.joint_state_rejected.items()},
+        "rejected_zmp": str(counters.zmp_rejected),
+        "rejected_references": str(counters.reference_rejected),
+        "references_clamped": str(counters.reference_clamped),
+    }
 
 
 def _num(value: float) -> str:

@@ -33,6 +33,14 @@ Publishes at ``publish_rate_hz`` (reliable depth 1):
 Service:
   ``~/push`` (std_srvs/Trigger) applies ``push.impulse``.
 
+``planes: [sagittal, lateral]`` (engine point_mass; docs/planes.md) adds a second,
+independent two-mass plant on the roll joints ``lateral.joint_names``
+(:class:`~zmp_balance.plants.planes.PlanesPlant`): ``joint_acceleration_command`` then has 4
+values [θ̈ joint_names, θ̈ lateral.joint_names], ``joint_states`` the 4 joints in that order,
+``zmp/measured`` x and y, ``foot/wrench`` the wrench whose centre of pressure is (x, y);
+``push/lateral`` (std_msgs/Float64MultiArray, [Δθ̇1, Δθ̇2] of the roll joints, rad/s) and the
+service ``~/push_lateral`` (``lateral.push.impulse``) push the lateral plane.
+
 ``point_mass.tipping: true`` makes the point-mass engine's foot rotate about its toe or heel
 when the ZMP reaches it (:class:`~zmp_balance.plants.tipping.TippingPlant`): ``zmp/measured``
 is then the edge while it rotates, and past 0.2 rad of tilt the robot has fallen (as above).
@@ -86,6 +94,7 @@ from zmp_balance.nodes.common import (
 )
 from zmp_balance.params import PLANT, ParameterError, PlantConfig
 from zmp_balance.plants.base import PlantDivergedError, PlantEngine, PlantSample
+from zmp_balance.plants.planes import PlanesPlant
 from zmp_balance.plants.point_mass import PlantSimulator
 from zmp_balance.plants.tipping import TippingPlant
 
@@ -147,6 +156,8 @@ def make_engine(config: PlantConfig, start_time: float, warn: Any = None) -> Pla
     its model is invalid.
     """
     if config.engine == "point_mass":
+        if config.lateral is not None:
+            return PlanesPlant(config, start_time)  # type: ignore[return-value]
         if config.tipping:
             return TippingPlant(config, start_time)
         return PlantSimulator(config, start_time)
@@ -199,14 +210,22 @@ def _pose_slot(part: str, axis: str):
 def _set_zmp(msg: PointStamped, value: float) -> None:
     msg.point.x = value
 
+
+def _set_zmp_y(msg: PointStamped, value: float) -> None:
+    msg.point.y = value
+
 READ_ONLY = (
     "robot.m1", "robot.m2", "robot.l1", "robot.l2", "robot.g", "allow_l2_zero", "joint_names",
     "support_interval", "frame_id", "physics_rate_hz", "publish_rate_hz", "zmp_model",
     "initial_state", "acceleration_limits", "joint_position_limits", "command_timeout",
     "timeout_damping", "noise.seed", "noise.joint_position_std", "noise.joint_velocity_std",
     "noise.zmp_std", "engine", "mujoco.model_file", "mujoco.sole", "mujoco.torque_limits",
-    "mujoco.friction", "wrench_frame_id", "point_mass.tipping")
-"""Everything but ``push.impulse`` is fixed after start (restart the simulator to change it)."""
+    "mujoco.friction", "wrench_frame_id", "point_mass.tipping", "planes", "lateral.robot.m1",
+    "lateral.robot.m2", "lateral.robot.l1", "lateral.robot.l2", "lateral.joint_names",
+    "lateral.support_interval", "lateral.acceleration_limits", "lateral.initial_state",
+    "lateral.joint_position_limits")
+"""Everything but ``push.impulse`` and ``lateral.push.impulse`` is fixed after start (restart
+the simulator to change it)."""
 
 
 class PlantSimulatorNode(Node):
@@ -232,15 +251,20 @@ class PlantSimulatorNode(Node):
                 return divmod(time.time_ns(), 1_000_000_000)
         self._stamp = stamp
 
+        self._planes = self._plant if isinstance(self._plant, PlanesPlant) else None
         js = JointState()
         js.name = list(config.joint_names)
-        js.position = [0.0, 0.0]
-        js.velocity = [0.0, 0.0]
-        self._js = CdrTemplate(js, [_js_slot("position", 0), _js_slot("position", 1),
-                                    _js_slot("velocity", 0), _js_slot("velocity", 1)])
+        if config.lateral is not None:
+            js.name += list(config.lateral.joint_names)
+        joints = len(js.name)
+        js.position = [0.0] * joints
+        js.velocity = [0.0] * joints
+        self._js = CdrTemplate(js, [_js_slot(field, i) for field in ("position", "velocity")
+                                    for i in range(joints)])
         zmp = PointStamped()
         zmp.header.frame_id = config.frame_id
-        self._zmp = CdrTemplate(zmp, [_set_zmp])
+        self._zmp = CdrTemplate(zmp, [_set_zmp] if self._planes is None
+                                else [_set_zmp, _set_zmp_y])
         wrench = WrenchStamped()
         wrench.header.frame_id = config.wrench_frame_id
         self._wrench = CdrTemplate(wrench, [_wrench_slot(part, axis) for part in
@@ -289,11 +313,15 @@ class PlantSimulatorNode(Node):
         self.create_subscription(Float64MultiArray, "push", self._on_push, EVENT_QOS)
         self.create_subscription(Float64, "push/hip", self._on_push_hip, EVENT_QOS)
         self.create_service(Trigger, "~/push", self._on_push_service)
+        if self._planes is not None:
+            self.create_subscription(Float64MultiArray, "push/lateral", self._on_push_lateral,
+                                     EVENT_QOS)
+            self.create_service(Trigger, "~/push_lateral", self._on_push_lateral_service)
         self.create_timer(1.0 / config.publish_rate_hz, self._tick)
         self.create_timer(1.0 / FOOT_DIAGNOSTICS_RATE_HZ, self._publish_diagnostics)
         self.add_on_set_parameters_callback(self._validate_parameters)
         self.get_logger().info(
-            f"simulating {list(config.joint_names)} on engine '{config.engine}' at "
+            f"simulating {js.name} on engine '{config.engine}' at "
             f"{config.physics_rate_hz:g} Hz ({self._zmp_source()}), publishing at "
             f"{config.publish_rate_hz:g} Hz; joints held at rest until "
             f"joint_acceleration_command arrives")
@@ -310,12 +338,21 @@ class PlantSimulatorNode(Node):
 
     def _on_command(self, msg: Float64MultiArray) -> None:
         data = msg.data
-        if len(data) != 2:
+        planes = self._planes
+        expected = 2 if planes is None else 4
+        if len(data) != expected:
+            names = list(self._config.joint_names)
+            if self._config.lateral is not None:
+                names += list(self._config.lateral.joint_names)
             self._warn("command_length", f"ignored joint_acceleration_command with {len(data)} "
-                                         f"values (expected 2: {list(self._config.joint_names)})")
+                                         f"values (expected {expected}: {names})")
             self._plant.commands_rejected += 1
             return
-        if not self._plant.command(data[0], data[1], self._now()):
+        if planes is not None:
+            ok = planes.command_planes((data[0], data[1], data[2], data[3]), self._now())
+        else:
+            ok = self._plant.command(data[0], data[1], self._now())
+        if not ok:
             self._warn("command_nan", f"ignored non-finite joint_acceleration_command "
                                       f"{list(data)}")
 
@@ -329,6 +366,27 @@ class PlantSimulatorNode(Node):
                                f"impulses [rad/s]")
             return
         self.get_logger().info(f"push: joint velocities changed by {list(data)} rad/s")
+
+    def _on_push_lateral(self, msg: Float64MultiArray) -> None:
+        data = msg.data
+        assert self._planes is not None
+        if len(data) != 2 or not self._planes.push_lateral(data[0], data[1]):
+            self._warn("push_lateral", f"ignored push/lateral {list(data)}: expected 2 finite "
+                                       f"velocity impulses [rad/s]")
+            return
+        self.get_logger().info(f"push/lateral: roll joint velocities changed by {list(data)} "
+                               f"rad/s")
+
+    def _on_push_lateral_service(self, request: Trigger.Request, response: Trigger.Response
+                                 ) -> Trigger.Response:
+        assert self._planes is not None
+        values = [float(x) for x in self.get_parameter("lateral.push.impulse").value]
+        ok = len(values) == 2 and self._planes.push_lateral(values[0], values[1])
+        response.success = bool(ok)
+        response.message = (f"applied lateral velocity impulse {values} rad/s" if ok
+                            else f"lateral.push.impulse {values} is not 2 finite numbers")
+        self.get_logger().info(f"~/push_lateral: {response.message}")
+        return response
 
     def _on_push_hip(self, msg: Float64) -> None:
         impulse = msg.data
@@ -395,9 +453,19 @@ class PlantSimulatorNode(Node):
             self._diverged(str(error))
             return
         force, torque = sample.force, sample.torque
-        values = (sample.theta1, sample.theta2, sample.dtheta1, sample.dtheta2)
+        planes = self._planes
+        if planes is None:
+            values: tuple[float, ...] = (sample.theta1, sample.theta2, sample.dtheta1,
+                                         sample.dtheta2)
+            zmp: tuple[float, ...] = (sample.zmp,)
+        else:
+            lat = planes.lateral_sample
+            assert lat is not None
+            values = (sample.theta1, sample.theta2, lat.theta1, lat.theta2,
+                      sample.dtheta1, sample.dtheta2, lat.dtheta1, lat.dtheta2)
+            zmp = (sample.zmp, planes.zmp_y)
         # One sum is finite only if every term is: the cheap check before anything goes out.
-        if not math.isfinite(sum(values) + sample.zmp + sum(force) + sum(torque)):
+        if not math.isfinite(sum(values) + sum(zmp) + sum(force) + sum(torque)):
             self._diverged(f"{self._config.engine} physics gave a non-finite sample {sample}")
             return
         foot = sample.foot
@@ -407,7 +475,7 @@ class PlantSimulatorNode(Node):
         sec, nanosec = self._stamp()
         # ZMP first: a controller driven by joint_states (loop_mode on_state) then computes
         # with the ZMP of the same instant, not the previous sample's.
-        self._zmp_pub.publish(self._zmp.pack(sec, nanosec, (sample.zmp,)))
+        self._zmp_pub.publish(self._zmp.pack(sec, nanosec, zmp))
         self._js_pub.publish(self._js.pack(sec, nanosec, values))
         self._wrench_pub.publish(self._wrench.pack(sec, nanosec, force + torque))
         if self._foot_pose is not None and plant.time >= self._pose_next:
@@ -439,8 +507,13 @@ class PlantSimulatorNode(Node):
 
     def _edge_changed(self, sample: PlantSample) -> None:
         previous, self._edge_state = self._edge_state, sample.at_support_edge
-        if sample.at_support_edge:
-            low, high = self._config.support_interval
+        low, high = self._config.support_interval
+        if sample.at_support_edge and self._planes is not None and low < sample.zmp_true < high:
+            low, high = self._config.lateral.support_interval  # type: ignore[union-attr]
+            self.get_logger().warning(
+                f"ZMP at an edge of the lateral support interval [{-high:g}, {-low:g}] m: "
+                f"y = {self._planes.zmp_y_true:.4f} m (a real foot would tip)")
+        elif sample.at_support_edge:
             side = "toe" if sample.zmp_true >= high else "heel"
             tips = ("the foot may tip" if self._config.engine == "mujoco"
                     or self._config.tipping else "a real foot would tip")
