@@ -237,6 +237,27 @@ def test_the_printed_yaml_is_a_controller_parameter_file(tmp_path):
     assert all(isinstance(values[f"robot.{k}"], float) for k in ("m1", "m2", "l1", "l2", "g"))
 
 
+def test_the_lateral_fit_is_the_controllers_lateral_plane(tmp_path):
+    path = tmp_path / "three_d.xml"
+    path.write_text(THREE_D)
+    args = ("fit", "--model", str(path), "--ankle", "ankle_pitch", "--waist", "waist_pitch",
+            "--lateral-ankle", "ankle_roll", "--lateral-waist", "waist_roll")
+    result = run_cli(*args)
+    assert result.returncode == 0, result.stderr
+    params = tmp_path / "fitted.yaml"
+    params.write_text(result.stdout)
+    config = ControllerConfig.from_parameters(load_parameter_file(params, "controller"))
+    import json
+
+    fitted = json.loads(run_cli(*args, "--json").stdout)["planes"]["lateral"]["robot"]
+    assert config.planes == ("sagittal", "lateral") and config.lateral is not None
+    assert config.lateral.joint_names == ("ankle_roll", "waist_roll")
+    lateral = config.lateral.robot
+    assert (lateral.m1, lateral.m2, lateral.l1, lateral.l2) == pytest.approx(
+        tuple(fitted[k] for k in ("m1", "m2", "l1", "l2")), abs=1e-12)
+    assert lateral.m2 == pytest.approx(30.0)
+
+
 def test_json_output(tmp_path):
     path = tmp_path / "three_d.xml"
     path.write_text(THREE_D)

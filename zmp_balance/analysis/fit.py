@@ -46,7 +46,8 @@ from pathlib import Path
 
 import numpy as np
 
-from zmp_balance.params import SCHEMA_BY_NAME, ParameterError, RobotParameters
+from zmp_balance.params import LATERAL_PREFIX as PARAMS_LATERAL_PREFIX
+from zmp_balance.params import ParameterError, RobotParameters
 
 __all__ = [
     "LATERAL_PREFIX",
@@ -58,9 +59,8 @@ __all__ = [
     "rigid_body_coefficients",
 ]
 
-LATERAL_PREFIX = "lateral."
-"""Parameter prefix of the lateral plane's robot (``lateral.robot.m1``...) once the schema has
-it; until then the lateral fit is printed as comments."""
+LATERAL_PREFIX = PARAMS_LATERAL_PREFIX
+"""Parameter prefix of the lateral plane (``lateral.robot.m1``..., params.LATERAL_PREFIX)."""
 
 MAX_AXIS_TILT = math.radians(10.0)
 """A plane's joint axes may lean this far from horizontal and from each other."""
@@ -474,14 +474,11 @@ def parameter_yaml(fit: RobotFit, command: str = "") -> str:
             "    robot:"]
     body += [f"      {k}: {_number(getattr(s, k))}" for k in ("m1", "m2", "l1", "l2", "g")]
     lateral = fit.lateral
-    if lateral is not None:
-        if f"{LATERAL_PREFIX}robot.m1" in SCHEMA_BY_NAME:
-            body += [f"    {LATERAL_PREFIX.rstrip('.')}:", "      robot:"]
-            body += [f"        {k}: {_number(getattr(lateral, k))}"
-                     for k in ("m1", "m2", "l1", "l2")]
-        else:
-            body += ["    # lateral plane (the controller has no lateral parameters yet):"]
-            body += [f"    #   {LATERAL_PREFIX}robot.{k}: {_number(getattr(lateral, k))}"
-                     for k in ("m1", "m2", "l1", "l2")]
+    if lateral is not None:  # both planes balanced: planes and the lateral plane's keys
+        body.insert(2, "    planes: [sagittal, lateral]")
+        body += [f"    {LATERAL_PREFIX.rstrip('.')}:",
+                 f"      joint_names: [{json.dumps(lateral.ankle)}, {json.dumps(lateral.waist)}]",
+                 "      robot:"]
+        body += [f"        {k}: {_number(getattr(lateral, k))}" for k in ("m1", "m2", "l1", "l2")]
     return "\n".join(head + body) + "\n"
 

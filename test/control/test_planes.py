@@ -1,0 +1,198 @@
+"""Planes without ROS: the parameters of the lateral plane, one watchdog over both planes'
+supervisors, and both planes closed around the point-mass plants (the lateral sign checked
+against the REP 103 rotation of the links, derived here with rotation matrices)."""
+
+from __future__ import annotations
+
+import math
+import random
+
+import numpy as np
+import pytest
+
+from zmp_balance.control.design import two_mass_servo_design
+from zmp_balance.control.law import ServoController, rest_command
+from zmp_balance.control.planes import PlanesSupervisor
+from zmp_balance.control.supervisor import Mode, Rejection, Supervisor
+from zmp_balance.params import ControllerConfig, ParameterError, PlantConfig
+from zmp_balance.plants.planes import PlanesPlant
+
+K = np.array([[40.0, 9.0, 19.0, 3.7, -40.0, -0.7], [-118.0, -20.0, -41.0, -6.3, 123.0, 3.3]])
+NAMES = ["ankle_pitch", "waist_pitch", "ankle_roll", "waist_roll"]
+TWO = {"planes": ["sagittal", "lateral"]}
+
+
+def two_planes(**overrides) -> PlanesSupervisor:
+    config = ControllerConfig.from_parameters({**TWO, **overrides})
+    return PlanesSupervisor(config, [ServoController(K, c.acceleration_limits)
+                                     for _, c in config.plane_configs()])
+
+
+# -- parameters ------------------------------------------------------------------------------
+
+
+def test_the_lateral_plane_has_its_own_parameters_and_its_support_interval_mirrored():
+    config = ControllerConfig.from_parameters({
+        **TWO, "lateral.robot.l1": 0.9, "lateral.weights.W": 500.0,
+        "lateral.support_interval": [-0.04, 0.06], "lateral.acceleration_limits": [5.0, 20.0],
+        "lateral.joint_names": ["r", "w"]})
+    lateral = config.lateral
+    assert lateral is not None and config.planes == ("sagittal", "lateral")
+    assert lateral.robot.l1 == 0.9 and config.robot.l1 == 1.0
+    assert lateral.weights.W == 500.0 and config.weights.W == 1000.0
+    assert lateral.acceleration_limits == (5.0, 20.0) and lateral.joint_names == ("r", "w")
+    assert lateral.support_interval == (-0.06, 0.04)  # p = -y
+    assert config.support_interval == (-0.05, 0.2)
+    single = ControllerConfig.from_parameters({})
+    assert single.lateral is None and single.plane_configs() == (("sagittal", single),)
+
+
+@pytest.mark.parametrize(("values", "message"), [
+    ({"planes": ["lateral"]}, "parameter 'planes' = ['lateral']: must be [sagittal] or"),
+    ({**TWO, "lateral.robot.m2": 0.0}, "parameter 'lateral.robot.m2' = 0.0: must be > 0"),
+    ({**TWO, "lateral.support_interval": [0.1, -0.1]},
+     "parameter 'lateral.support_interval' = [0.1, -0.1]: must be [low, high]"),
+    ({**TWO, "lateral.joint_names": ["waist_pitch", "x"]},
+     "parameter 'lateral.joint_names' = ['waist_pitch', 'x']: must differ from joint_names"),
+    ({**TWO, "balance_mode": "mpc"}, "parameter 'balance_mode' = 'mpc': needs planes [sagittal]"),
+    ({**TWO, "lateral.weights.R_tilde": [1.0]},
+     "parameter 'lateral.weights.R_tilde' = "),
+])
+def test_bad_lateral_parameters_are_named(values, message):
+    with pytest.raises(ParameterError) as error:
+        ControllerConfig.from_parameters(values)
+    assert str(error.value).startswith(message)
+
+
+def test_the_plant_refuses_the_lateral_plane_on_engines_without_it():
+    with pytest.raises(ParameterError, match="needs engine point_mass"):
+        PlantConfig.from_parameters({**TWO, "point_mass.tipping": True})
+    config = PlantConfig.from_parameters({**TWO, "noise.seed": 3})
+    assert config.lateral is not None and config.lateral.noise_seed == 4
+
+
+# -- one watchdog ----------------------------------------------------------------------------
+
+
+def test_one_plane_is_the_plain_supervisor_call_for_call():
+    config = ControllerConfig.from_parameters({})
+    planes = PlanesSupervisor(config, [ServoController(K, config.acceleration_limits)])
+    plain = Supervisor(config, ServoController(K, config.acceleration_limits))
+    rng = random.Random(7)
+    now = 0.0
+    for k in range(3000):
+        now += 0.002
+        if not 1000 <= k < 1100:  # a 0.2 s gap: safe mode and resume
+            state = [rng.uniform(-0.05, 0.05) for _ in range(4)]
+            zmp = rng.uniform(-0.03, 0.1)
+            for sup in (planes, plain):
+                sup.on_joint_state(NAMES[:2], state[:2], state[2:], now)
+            planes.on_zmp(zmp, rng.uniform(-1, 1), now)
+            plain.on_zmp(zmp, now)
+        if k % 500 == 0:
+            ref = rng.uniform(-0.1, 0.3)
+            planes.on_reference(ref, 0.0)
+            plain.on_reference(ref)
+        assert planes.tick(now) == plain.tick(now)  # exactly
+    assert plain.counters.safe_mode_entries == 1 and plain.counters.resumes == 1
+
+
+def test_a_stale_lateral_input_makes_every_plane_safe_and_both_resume_together():
+    sup = two_planes(state_timeout=0.1)
+    assert sup.tick(0.0) is None  # waiting
+    state, now = [0.01, 0.02, -0.01, 0.03], 0.0
+    velocities = [0.1, -0.2, 0.3, -0.4]
+    for _ in range(50):
+        now += 0.002
+        assert sup.on_joint_state(NAMES, state, velocities, now) is None
+        assert sup.on_zmp(0.0, 0.0, now) is None
+        command = sup.tick(now)
+        assert command is not None and len(command) == 4
+    assert sup.mode is Mode.ACTIVE
+    # The roll joints vanish from joint_states: the lateral plane rejects them, the sagittal
+    # plane still reads its joints, but the whole robot goes safe once they are stale.
+    for _ in range(100):
+        now += 0.002
+        rejected = sup.on_joint_state(NAMES[:2], state[:2], velocities[:2], now)
+        assert rejected is not None and rejected[0] is sup.lateral
+        assert rejected[1] is Rejection.MISSING_JOINT
+        sup.on_zmp(0.0, 0.0, now)
+        command = sup.tick(now)
+    assert sup.mode is Mode.SAFE
+    assert all(s.mode is Mode.SAFE for s in sup.supervisors)
+    # The sagittal command is the rest command of its measured (fresh) rates: damping only.
+    assert command[:2] == rest_command(velocities[0], velocities[1], 4.0, (10.0, 30.0))
+    for _ in range(10):
+        now += 0.002
+        sup.on_joint_state(NAMES, state, velocities, now)
+        sup.on_zmp(0.0, 0.0, now)
+        sup.tick(now)
+    assert all(s.mode is Mode.RESUMING for s in sup.supervisors)
+    assert [s.counters.safe_mode_entries for s in sup.supervisors] == [1, 1]
+
+
+def test_the_lateral_plane_reads_minus_y():
+    sup = two_planes()
+    sup.on_zmp(0.02, 0.03, 0.0)
+    sup.on_reference(0.05, -0.04)
+    assert sup.sagittal.zmp == 0.02 and sup.lateral.zmp == -0.03
+    assert sup.sagittal.reference == 0.05 and sup.lateral.reference == 0.04
+    sup.on_reference(0.05, 0.2)  # y clamped to the lateral interval [-0.05, 0.05] less 0.01
+    assert sup.lateral.reference == pytest.approx(-0.04)
+    assert sup.on_zmp(0.0, math.nan, 0.0) == (sup.lateral, Rejection.NON_FINITE)
+
+
+# -- both planes closed around the point-mass plants -----------------------------------------
+
+
+def rotated_com_y(m1, m2, l1, l2, roll1, roll2) -> float:
+    """y of the centre of mass of the two links rolled about +x (REP 103 rotation matrices)."""
+    def rx(a):
+        return np.array([[1, 0, 0], [0, math.cos(a), -math.sin(a)],
+                         [0, math.sin(a), math.cos(a)]])
+    up = np.array([0.0, 0.0, 1.0])
+    r1 = rx(roll1) @ (l1 * up)
+    r2 = r1 + rx(roll1 + roll2) @ (l2 * up)
+    return float((m1 * r1[1] + m2 * r2[1]) / (m1 + m2))
+
+
+def test_the_plant_rolled_has_its_zmp_where_the_rotated_links_put_it():
+    plant = PlanesPlant(PlantConfig.from_parameters({
+        **TWO, "lateral.robot.m1": 35.0, "lateral.robot.m2": 35.0, "lateral.robot.l1": 0.9,
+        "lateral.robot.l2": 0.35, "lateral.initial_state": [0.05, -0.1, 0.0, 0.0]}))
+    sample = plant.sample()
+    # At rest the ZMP is the centre of mass: a positive roll takes it to -y.
+    want = rotated_com_y(35.0, 35.0, 0.9, 0.35, 0.05, -0.1)
+    assert want < 0.0
+    assert plant.zmp_y == pytest.approx(want, abs=1e-12)
+    from zmp_balance.control.wrench import zmp_from_wrench
+    assert zmp_from_wrench(sample.force, sample.torque) == pytest.approx((0.0, want), abs=1e-12)
+    assert sample.force[2] == pytest.approx(70.0 * 9.81)
+
+
+def test_both_planes_track_x_y_on_the_plants_and_settle_where_the_rotated_links_say():
+    values = {**TWO, "lateral.robot.l1": 0.9, "lateral.robot.l2": 0.35}
+    config = ControllerConfig.from_parameters(values)
+    plant = PlanesPlant(PlantConfig.from_parameters(values))
+    sup = PlanesSupervisor(config, [
+        ServoController(two_mass_servo_design(c.robot, c.weights, 500.0).K,
+                        c.acceleration_limits) for _, c in config.plane_configs()])
+    sup.on_reference(0.1, 0.03)
+    for k in range(4000):  # 8 s at 500 Hz, the plants at 1 kHz
+        now = 0.002 * k
+        plant.advance_to(now)
+        s = plant.sample()
+        lat = plant.lateral_sample
+        sup.on_joint_state(NAMES, [s.theta1, s.theta2, lat.theta1, lat.theta2],
+                           [s.dtheta1, s.dtheta2, lat.dtheta1, lat.dtheta2], now)
+        sup.on_zmp(s.zmp, plant.zmp_y, now)
+        command = sup.tick(now)
+        if command is not None:
+            plant.command_planes(command, now)
+    assert s.zmp == pytest.approx(0.1, abs=1e-4)
+    assert plant.zmp_y == pytest.approx(0.03, abs=1e-4)
+    # Standing still at y = 0.03: the centre of mass is there, the roll angle negative.
+    assert lat.theta2 == pytest.approx(0.0, abs=1e-3)  # the v integrator brings theta2 to 0
+    assert rotated_com_y(30.0, 40.0, 0.9, 0.35, lat.theta1, lat.theta2) == pytest.approx(
+        0.03, abs=1e-4)
+    assert lat.theta1 < 0.0
