@@ -196,3 +196,27 @@ def test_both_planes_track_x_y_on_the_plants_and_settle_where_the_rotated_links_
     assert rotated_com_y(30.0, 40.0, 0.9, 0.35, lat.theta1, lat.theta2) == pytest.approx(
         0.03, abs=1e-4)
     assert lat.theta1 < 0.0
+
+
+def test_zmp_source_wrench_feeds_both_planes_from_the_foot_wrench():
+    values = {**TWO, "zmp_source": "wrench", "lateral.robot.l1": 0.9}
+    config = ControllerConfig.from_parameters(values)
+    plant = PlanesPlant(PlantConfig.from_parameters(values))
+    sup = PlanesSupervisor(config, [
+        ServoController(two_mass_servo_design(c.robot, c.weights, 500.0).K,
+                        c.acceleration_limits) for _, c in config.plane_configs()])
+    sup.on_reference(0.1, -0.03)
+    for k in range(4000):
+        now = 0.002 * k
+        plant.advance_to(now)
+        s = plant.sample()
+        lat = plant.lateral_sample
+        sup.on_joint_state(NAMES, [s.theta1, s.theta2, lat.theta1, lat.theta2],
+                           [s.dtheta1, s.dtheta2, lat.dtheta1, lat.dtheta2], now)
+        assert sup.on_wrench(0, "foot_ft", s.force, s.torque, now) is None
+        assert sup.lateral.zmp == pytest.approx(-plant.zmp_y, abs=1e-12)  # the wrench's y
+        command = sup.tick(now)
+        if command is not None:
+            plant.command_planes(command, now)
+    assert (s.zmp, plant.zmp_y) == pytest.approx((0.1, -0.03), abs=1e-4)
+    assert lat.theta1 > 0.0  # the centre of mass at -y: a positive roll

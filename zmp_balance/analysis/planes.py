@@ -1,0 +1,194 @@
+"""What decoupling the planes costs (docs/planes.md): the two planar servos on a 3-D robot.
+
+The controller and the point-mass plant treat the sagittal and the lateral plane as two
+independent two-mass robots. A real robot is one 3-D chain: here two point masses on two
+links, a 2-DOF ankle and a 2-DOF waist (REP 103: roll φ about +x, pitch θ about +y), with the
+lower link along R1 e_z, R1 = R_x(φ1) R_y(θ1) (roll next to the foot, then pitch, as on most
+humanoid ankles) and the upper link along R2 e_z, R2 = R1 R_x(φ2) R_y(θ2):
+
+    r1 = l1 R1 e_z,   r2 = r1 + l2 R2 e_z,
+    p_x = Σ m_i (x_i (z̈_i + g) − z_i ẍ_i) / Σ m_i (z̈_i + g),   p_y likewise with y.
+
+Its ZMP couples the planes: a pitched body rolls its masses on a shorter lever (l cos θ), the
+pitch and roll rates both lower z̈, and R_x R_y ≠ R_y R_x. :func:`coupled_run` closes the two
+planar LQ servos (each designed on its plane's two-mass model, sampled at ``rate_hz``) around
+this robot, and :func:`decoupled_run` around two planar robots (the point-mass plant of
+``planes: [sagittal, lateral]``); :func:`coupling_cost` compares their step metrics.
+``python -m zmp_balance.analysis.planes`` prints the comparison for the default robot.
+
+When one plane stands still the 3-D ZMP is the other plane's planar ZMP (R_x(0) = I), which
+the tests check against ``model.nonlinear_zmp``.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from zmp_balance.analysis.simulation import StepMetrics, step_metrics
+from zmp_balance.control.design import two_mass_servo_design
+from zmp_balance.control.law import ServoController
+from zmp_balance.control.model import nonlinear_zmp
+from zmp_balance.params import LATERAL_ZMP_SIGN, ControllerConfig, RobotParameters
+
+__all__ = ["CouplingCost", "coupled_run", "coupled_zmp", "coupling_cost", "decoupled_run"]
+
+_FD = 1e-4
+"""Time step [s] of the central difference that gives the masses' accelerations."""
+
+
+def _rx(a: float) -> np.ndarray:
+    c, s = math.cos(a), math.sin(a)
+    return np.array([[1.0, 0.0, 0.0], [0.0, c, -s], [0.0, s, c]])
+
+
+def _ry(a: float) -> np.ndarray:
+    c, s = math.cos(a), math.sin(a)
+    return np.array([[c, 0.0, s], [0.0, 1.0, 0.0], [-s, 0.0, c]])
+
+
+def _positions(robot: RobotParameters, q: Sequence[float]) -> tuple[np.ndarray, np.ndarray]:
+    """m1 and m2 positions [m] from the ankle for q = [θ1, θ2, φ1, φ2] (pitch, roll)."""
+    theta1, theta2, phi1, phi2 = q
+    up = np.array([0.0, 0.0, 1.0])
+    r1_rot = _rx(phi1) @ _ry(theta1)
+    r1 = robot.l1 * (r1_rot @ up)
+    r2 = r1 + robot.l2 * (r1_rot @ _rx(phi2) @ _ry(theta2) @ up)
+    return r1, r2
+
+
+def coupled_zmp(robot: RobotParameters, q: Sequence[float], dq: Sequence[float],
+                ddq: Sequence[float]) -> tuple[float, float]:
+    """ZMP (x, y) [m] of the 3-D two-link robot at joint angles q = [θ1, θ2, φ1, φ2] with
+    rates dq and accelerations ddq (the masses' accelerations by a central difference of
+    their positions along q + dq t + ddq t²/2)."""
+    q, dq, ddq = (np.asarray(v, dtype=float) for v in (q, dq, ddq))
+    h = _FD
+    ahead = _positions(robot, q + dq * h + 0.5 * ddq * h * h)
+    here = _positions(robot, q)
+    behind = _positions(robot, q - dq * h + 0.5 * ddq * h * h)
+    g = robot.g
+    num_x = num_y = den = 0.0
+    for mass, a, r, b in zip((robot.m1, robot.m2), ahead, here, behind, strict=True):
+        acc = (a - 2.0 * r + b) / (h * h)
+        load = acc[2] + g
+        num_x += mass * (r[0] * load - r[2] * acc[0])
+        num_y += mass * (r[1] * load - r[2] * acc[1])
+        den += mass * load
+    return num_x / den, num_y / den
+
+
+@dataclass(frozen=True)
+class Run:
+    """Time series of one closed-loop run: t [s], ZMP x and y [m], q (N×4) [rad]."""
+
+    t: np.ndarray
+    x: np.ndarray
+    y: np.ndarray
+    q: np.ndarray
+
+
+def _run(config: ControllerConfig, step: tuple[float, float], duration: float,
+         rate_hz: float, physics_rate_hz: float, coupled: bool) -> Run:
+    lateral = config.lateral
+    if lateral is None:
+        raise ValueError("needs planes [sagittal, lateral]")
+    laws = [ServoController(two_mass_servo_design(c.robot, c.weights, rate_hz).K,
+                            c.acceleration_limits) for c in (config, lateral)]
+    h = 1.0 / physics_rate_hz
+    every = round(physics_rate_hz / rate_hz)
+    steps = round(duration * physics_rate_hz)
+    q, dq, u = np.zeros(4), np.zeros(4), np.zeros(4)
+    out_t, out_x, out_y, out_q = (np.empty(steps + 1), np.empty(steps + 1),
+                                  np.empty(steps + 1), np.empty((steps + 1, 4)))
+
+    def measure(a: np.ndarray) -> tuple[float, float]:
+        if coupled:
+            return coupled_zmp(config.robot, q, dq, a)
+        x = nonlinear_zmp(config.robot, q[0], q[1], dq[0], dq[1], a[0], a[1])
+        p = nonlinear_zmp(lateral.robot, q[2], q[3], dq[2], dq[3], a[2], a[3])
+        return x, LATERAL_ZMP_SIGN * p
+
+    references = (step[0], LATERAL_ZMP_SIGN * step[1])
+    a = np.zeros(4)
+    for k in range(steps + 1):
+        if k % every == 0:
+            x, y = measure(a)
+            for i, (law, p, r) in enumerate(zip(laws, (x, LATERAL_ZMP_SIGN * y), references,
+                                                strict=True)):
+                o = law.step(q[2 * i], q[2 * i + 1], dq[2 * i], dq[2 * i + 1], p, r,
+                             every * h if k else 0.0)
+                u[2 * i], u[2 * i + 1] = o.u1, o.u2
+        a = u.copy()
+        out_t[k] = k * h
+        out_x[k], out_y[k] = measure(a)
+        out_q[k] = q
+        q = q + h * dq + 0.5 * h * h * a
+        dq = dq + h * a
+    return Run(out_t, out_x, out_y, out_q)
+
+
+def coupled_run(config: ControllerConfig, step: tuple[float, float] = (0.1, 0.03),
+                duration: float = 5.0, rate_hz: float = 500.0, physics_rate_hz: float = 1000.0
+                ) -> Run:
+    """The planar servos of ``config`` (both planes) on the 3-D robot of its sagittal
+    parameters, a step of the reference to ``step`` = (x, y) [m] at t = 0."""
+    return _run(config, step, duration, rate_hz, physics_rate_hz, coupled=True)
+
+
+def decoupled_run(config: ControllerConfig, step: tuple[float, float] = (0.1, 0.03),
+                  duration: float = 5.0, rate_hz: float = 500.0,
+                  physics_rate_hz: float = 1000.0) -> Run:
+    """The same servos on two independent planar robots (the point-mass plant's model)."""
+    return _run(config, step, duration, rate_hz, physics_rate_hz, coupled=False)
+
+
+@dataclass(frozen=True)
+class CouplingCost:
+    """Step metrics of each axis, decoupled and coupled, and the largest ZMP difference [m]."""
+
+    step: tuple[float, float]
+    decoupled: tuple[StepMetrics, StepMetrics]
+    coupled: tuple[StepMetrics, StepMetrics]
+    max_difference: tuple[float, float]
+
+
+def coupling_cost(config: ControllerConfig, step: tuple[float, float] = (0.1, 0.03),
+                  duration: float = 5.0) -> CouplingCost:
+    """Both runs of a step to ``step`` (both non-zero) and their metrics."""
+    runs = [decoupled_run(config, step, duration), coupled_run(config, step, duration)]
+    metrics = []
+    for run in runs:
+        z = np.zeros((run.t.size, 2))
+        metrics.append(tuple(step_metrics(run.t, p, z, z, s)
+                             for p, s in ((run.x, step[0]), (run.y, step[1]))))
+    d, c = runs
+    return CouplingCost(step, metrics[0], metrics[1],  # type: ignore[arg-type]
+                        (float(np.max(np.abs(c.x - d.x))), float(np.max(np.abs(c.y - d.y)))))
+
+
+def main() -> None:
+    """Print the coupling cost of the default robot (both planes the paper's) for a few
+    steps of the reference (docs/planes.md)."""
+    config = ControllerConfig.from_parameters({"planes": ["sagittal", "lateral"]})
+    print("| step (x, y) [m] | axis | rise dec / coupled [s] | settling dec / coupled [s] | "
+          "undershoot dec / coupled [mm] | max ZMP difference [mm] |")
+    print("| --- | --- | --- | --- | --- | --- |")
+    for step in ((0.02, 0.03), (0.05, 0.03), (0.1, 0.03), (0.15, 0.04)):
+        cost = coupling_cost(config, step)
+        for i, axis in enumerate("xy"):
+            d, c = cost.decoupled[i], cost.coupled[i]
+
+            def settle(m: StepMetrics) -> str:
+                return "not settled" if m.settling_time is None else f"{m.settling_time:.3f}"
+
+            print(f"| ({step[0]:g}, {step[1]:g}) | {axis} | {d.rise_time:.3f} / "
+                  f"{c.rise_time:.3f} | {settle(d)} / {settle(c)} | {1e3 * d.undershoot:.2f} / "
+                  f"{1e3 * c.undershoot:.2f} | {1e3 * cost.max_difference[i]:.3f} |")
+
+
+if __name__ == "__main__":
+    main()
