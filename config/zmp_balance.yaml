@@ -14,6 +14,12 @@
       g: 9.81           # gravity [m/s^2]
     joint_names: [ankle_pitch, waist_pitch]   # [theta1 ankle (lower link from vertical), theta2 waist (upper link relative to lower)]
     support_interval: [-0.05, 0.2]            # foot support along x [heel, toe] [m]
+    joint_position_limits: [-0.5, 0.5, -1.5, 1.5]   # [theta1 min, max, theta2 min, max] [rad]
+    # Command interface (docs/command_interfaces.md): controller and plant must agree.
+    command_interface: acceleration   # 'acceleration', 'velocity' or 'position'
+    servo:
+      bandwidth_hz: [20.0, 20.0]      # joint servo bandwidth [ankle, waist] [Hz]
+      damping_ratio: 0.7              # position servo damping ratio
 
 /**/controller:
   ros__parameters:
@@ -30,6 +36,12 @@
     resume_blend_time: 0.2      # blend from the safe command back to the LQ command [s]
     reference_margin: 0.01      # references clamped to support_interval shrunk by this [m]
     diagnostics_rate_hz: 2.0    # diagnostics publishing rate [Hz]
+    # Setpoints (command_interface velocity or position only)
+    velocity_limits: [2.0, 4.0]         # |velocity setpoint| limits [dtheta1, dtheta2] [rad/s]
+    setpoint_leak_time_constant: 1.0    # pull of the setpoints toward the measured joints [s]; .inf: none
+    setpoint_resync_error: 0.05         # resume: restart the setpoints if a joint is this far off [rad]
+    servo:
+      lead: true                        # add the drives' inverse (uses servo.bandwidth_hz)
 
 /**/plant_simulator:
   ros__parameters:
@@ -37,8 +49,9 @@
     publish_rate_hz: 1000.0     # joint_states and zmp/measured rate [Hz]
     zmp_model: nonlinear        # 'nonlinear' ZMP of the point masses or 'linear' (eq. 7)
     initial_state: [0.0, 0.0, 0.0, 0.0]       # [theta1, theta2 [rad], dtheta1, dtheta2 [rad/s]]
-    joint_position_limits: [-0.5, 0.5, -1.5, 1.5]   # [theta1 min, max, theta2 min, max] [rad]
-    acceleration_limits: [10.0, 30.0]   # commands are clipped to these [rad/s^2]
+    acceleration_limits: [10.0, 30.0]   # commands (or the servo drives) clipped to these [rad/s^2]
+    servo:
+      interpolation: linear     # drives move between setpoints: 'linear' or 'hold'
     command_timeout: 0.2        # no command for this long -> joints brought to rest [s]
     timeout_damping: 4.0        # rest command ddtheta = -timeout_damping * dtheta [1/s]
     push:

@@ -4,6 +4,7 @@
     ros2 launch zmp_balance balance.launch.py namespace:=robot_a setpoint_value:=0.05
     ros2 launch zmp_balance balance.launch.py params_file:=/path/to/my.yaml use_setpoint:=false
     ros2 launch zmp_balance balance.launch.py engine:=mujoco    # rigid bodies, foot on the floor
+    ros2 launch zmp_balance balance.launch.py command_interface:=position   # servo joints
 
 Every node reads ``params_file`` (default: the package's config/zmp_balance.yaml); its
 sections ``/**/controller`` etc. match the nodes in any namespace.
@@ -25,6 +26,7 @@ def generate_launch_description() -> LaunchDescription:
     use_setpoint = LaunchConfiguration("use_setpoint")
     setpoint_value = LaunchConfiguration("setpoint_value")
     engine = LaunchConfiguration("engine")
+    command_interface = LaunchConfiguration("command_interface")
     default_params = PathJoinSubstitution(
         [FindPackageShare("zmp_balance"), "config", "zmp_balance.yaml"])
 
@@ -40,11 +42,18 @@ def generate_launch_description() -> LaunchDescription:
         DeclareLaunchArgument("engine", default_value="point_mass",
                               description="plant_simulator physics: point_mass or mujoco "
                                           "(docs/plant_simulator.md)"),
+        DeclareLaunchArgument("command_interface", default_value="acceleration",
+                              description="What the controller sends and the plant's joints "
+                                          "take: acceleration, velocity or position "
+                                          "(docs/command_interfaces.md)"),
         Node(package="zmp_balance", executable="plant_simulator", name="plant_simulator",
-             namespace=namespace, parameters=[params_file, {"engine": engine}],
+             namespace=namespace,
+             parameters=[params_file, {"engine": engine, "command_interface": command_interface}],
              output="screen", emulate_tty=True),
         Node(package="zmp_balance", executable="controller", name="controller",
-             namespace=namespace, parameters=[params_file], output="screen", emulate_tty=True),
+             namespace=namespace,
+             parameters=[params_file, {"command_interface": command_interface}],
+             output="screen", emulate_tty=True),
         Node(package="zmp_balance", executable="setpoint", name="setpoint",
              namespace=namespace, output="screen", emulate_tty=True,
              parameters=[params_file, {"profile": "constant",

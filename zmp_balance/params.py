@@ -345,7 +345,9 @@ SCHEMA: tuple[ParamSpec, ...] = (
     _spec("initial_state", [0.0, 0.0, 0.0, 0.0],
           "Initial [theta1, theta2, dtheta1, dtheta2] [rad, rad/s]", (PLANT,)),
     _spec("joint_position_limits", [-0.5, 0.5, -1.5, 1.5],
-          "[theta1_min, theta1_max, theta2_min, theta2_max] [rad]", (PLANT,)),
+          "[theta1_min, theta1_max, theta2_min, theta2_max] [rad]: the plant stops the joints "
+          "there; the controller keeps its velocity/position setpoints inside",
+          (CONTROLLER, PLANT)),
     _spec("command_timeout", 0.2, "No command for this long [s] -> plant brings joints to rest",
           (PLANT,), min_value=0.0),
     _spec("timeout_damping", 4.0,
@@ -378,6 +380,39 @@ SCHEMA: tuple[ParamSpec, ...] = (
     _spec("wrench_frame_id", "foot_ft",
           "Frame of foot/wrench: the foot F/T sensor at the ankle on the sole plane (x forward "
           "along the sole, z normal to it, up)", (PLANT,)),
+    # Command interfaces (docs/command_interfaces.md): what the controller sends, what the
+    # simulated drives take.
+    _spec("command_interface", "acceleration",
+          "What the controller publishes and the plant takes: 'acceleration' "
+          "(joint_acceleration_command, rad/s^2), 'velocity' (joint_velocity_command, rad/s) or "
+          "'position' (joint_position_command, rad): setpoints integrated from the LQ "
+          "acceleration", (CONTROLLER, PLANT), choices=("acceleration", "velocity", "position"),
+          read_only=True),
+    _spec("velocity_limits", [2.0, 4.0],
+          "Per-joint |velocity setpoint| and |position setpoint rate| limit [dtheta1, dtheta2] "
+          "in rad/s (interfaces velocity and position)", (CONTROLLER,), min_value=0.0,
+          read_only=True),
+    _spec("setpoint_leak_time_constant", 1.0,
+          "Time constant [s] pulling the integrated setpoints toward the measured joints "
+          "(bounds their drift; .inf: none)", (CONTROLLER,), min_value=0.0, read_only=True),
+    _spec("setpoint_resync_error", 0.05,
+          "On a resume after safe mode the setpoints continue from their last values unless a "
+          "joint is farther than this [rad] from its position setpoint (a restarted robot): "
+          "then they restart from the measured joints", (CONTROLLER,), min_value=0.0,
+          read_only=True),
+    _spec("servo.lead", True,
+          "Add the drives' inverse to the setpoints (r + 2 zeta/omega w + a/omega^2, w + "
+          "a/omega) so the joints follow the LQ acceleration despite the servo lag", (CONTROLLER,),
+          read_only=True),
+    _spec("servo.bandwidth_hz", [20.0, 20.0],
+          "Joint servo bandwidth [ankle, waist] in Hz (omega = 2 pi f): the plant's drives, "
+          "the controller's servo.lead model", (CONTROLLER, PLANT), min_value=0.0,
+          read_only=True),
+    _spec("servo.damping_ratio", 0.7, "Damping ratio zeta of the position servos",
+          (CONTROLLER, PLANT), min_value=0.0, read_only=True),
+    _spec("servo.interpolation", "linear",
+          "How the simulated drives move between setpoints: 'linear' over the last arrival "
+          "interval or 'hold'", (PLANT,), choices=("linear", "hold"), read_only=True),
     # Setpoint publisher.
     _spec("profile", "constant", "'constant' (value), 'step', 'square' or 'sine'", (SETPOINT,),
           choices=("constant", "step", "square", "sine")),
@@ -474,6 +509,39 @@ def _limits(name: str, value: Any) -> tuple[float, float]:
     return float(limits[0]), float(limits[1])
 
 
+def _servo_options(v: Mapping[str, Any]) -> tuple[tuple[float, float], float]:
+    """servo.bandwidth_hz (> 0 Hz per joint) and servo.damping_ratio (> 0)."""
+    bandwidth = _finite_vector("servo.bandwidth_hz", v["servo.bandwidth_hz"], 2)
+    if np.any(bandwidth <= 0.0):
+        raise ParameterError("servo.bandwidth_hz", v["servo.bandwidth_hz"],
+                             "every bandwidth must be > 0 Hz")
+    return ((float(bandwidth[0]), float(bandwidth[1])),
+            _positive("servo.damping_ratio", v["servo.damping_ratio"]))
+
+
+def _interface_options(v: Mapping[str, Any]) -> dict[str, Any]:
+    """The controller's command-interface fields (docs/command_interfaces.md)."""
+    from zmp_balance.control.interfaces import InterfaceLimits  # imports this module
+
+    position = _finite_vector("joint_position_limits", v["joint_position_limits"], 4)
+    limits = InterfaceLimits(position=tuple(float(x) for x in position),
+                             velocity=_limits("velocity_limits", v["velocity_limits"]),
+                             acceleration=_limits("acceleration_limits",
+                                                  v["acceleration_limits"]))
+    tau = v["setpoint_leak_time_constant"]
+    if isinstance(tau, bool) or not isinstance(tau, int | float) or not tau > 0.0:
+        raise ParameterError("setpoint_leak_time_constant", tau, "must be > 0 s (.inf: no leak)")
+    lead = v["servo.lead"]
+    if not isinstance(lead, bool):
+        raise ParameterError("servo.lead", lead, "must be true or false")
+    bandwidth, zeta = _servo_options(v)
+    return {"command_interface": _choice(v, "command_interface"), "interface_limits": limits,
+            "setpoint_leak_time_constant": float(tau),
+            "setpoint_resync_error": _positive("setpoint_resync_error",
+                                               v["setpoint_resync_error"]),
+            "servo_lead": lead, "servo_bandwidth_hz": bandwidth, "servo_damping_ratio": zeta}
+
+
 @dataclass(frozen=True)
 class ControllerConfig:
     """Everything the controller node (and ``zmp_analysis design/simulate``) needs."""
@@ -491,6 +559,13 @@ class ControllerConfig:
     loop_mode: str
     diagnostics_rate_hz: float
     resume_blend_time: float = 0.2
+    command_interface: str = "acceleration"
+    interface_limits: Any = None
+    setpoint_leak_time_constant: float = 1.0
+    setpoint_resync_error: float = 0.05
+    servo_lead: bool = True
+    servo_bandwidth_hz: tuple[float, float] = (20.0, 20.0)
+    servo_damping_ratio: float = 0.7
 
     @classmethod
     def from_parameters(cls, values: Mapping[str, Any]) -> ControllerConfig:
@@ -515,6 +590,7 @@ class ControllerConfig:
             loop_mode=_choice(v, "loop_mode"),
             diagnostics_rate_hz=_rate("diagnostics_rate_hz", get("diagnostics_rate_hz")),
             resume_blend_time=_non_negative("resume_blend_time", get("resume_blend_time")),
+            **_interface_options(v),
         )
 
 
@@ -547,6 +623,15 @@ class MujocoOptions:
                    friction=_positive("mujoco.friction", values["mujoco.friction"]))
 
 
+def _plant_servo(v: Mapping[str, Any]) -> Any:
+    """The simulated drives (a :class:`~zmp_balance.plants.servo.ServoConfig`)."""
+    from zmp_balance.plants.servo import ServoConfig  # imports this module
+
+    bandwidth, zeta = _servo_options(v)
+    return ServoConfig(_choice(v, "command_interface"), bandwidth, zeta,
+                       _choice(v, "servo.interpolation"))
+
+
 @dataclass(frozen=True)
 class PlantConfig:
     """The plant simulator's parameters."""
@@ -571,6 +656,8 @@ class PlantConfig:
     engine: str = "point_mass"
     mujoco: MujocoOptions = field(default_factory=MujocoOptions)
     wrench_frame_id: str = "foot_ft"
+    command_interface: str = "acceleration"
+    servo: Any = None
 
     @classmethod
     def from_parameters(cls, values: Mapping[str, Any]) -> PlantConfig:
@@ -617,6 +704,8 @@ class PlantConfig:
             engine=_choice(v, "engine"),
             mujoco=MujocoOptions.from_parameters(v),
             wrench_frame_id=wrench_frame,
+            command_interface=_choice(v, "command_interface"),
+            servo=_plant_servo(v),
         )
 
 

@@ -56,7 +56,8 @@ def test_generate_launch_description_is_defined(launch_tree):
 def test_launch_arguments(launch_tree):
     declared = {ast.literal_eval(call.args[0])
                 for call in _calls(launch_tree, "DeclareLaunchArgument")}
-    assert declared == {"namespace", "params_file", "use_setpoint", "setpoint_value", "engine"}
+    assert declared == {"namespace", "params_file", "use_setpoint", "setpoint_value", "engine",
+                        "command_interface"}
     used = {ast.literal_eval(call.args[0]) for call in _calls(launch_tree, "LaunchConfiguration")}
     assert used == declared
 

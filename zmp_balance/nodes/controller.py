@@ -8,7 +8,11 @@ Subscribes (relative names, so namespaces and remapping work):
 Publishes:
   ``joint_acceleration_command`` (std_msgs/Float64MultiArray, data = [θ̈1, θ̈2] in
   ``joint_names`` order, rad/s², reliable depth 1), like a ros2_control forward command
-  controller on acceleration interfaces; ``layout.dim[0].label`` is ``joints@<sec>.<nanosec>``,
+  controller on acceleration interfaces; with ``command_interface`` velocity or position
+  instead ``joint_velocity_command`` [θ̇1, θ̇2] rad/s or ``joint_position_command`` [θ1, θ2]
+  rad, the LQ acceleration integrated into setpoints within ``velocity_limits`` and
+  ``joint_position_limits`` (:mod:`zmp_balance.control.command_output`); the same layout.
+  ``layout.dim[0].label`` is ``joints@<sec>.<nanosec>``,
   the header stamp of the joint_states sample the command was computed from (its age; the
   benchmarks' latency correlation; forward command controllers read only ``data``);
   ``diagnostics`` (diagnostic_msgs/DiagnosticArray, reliable depth 10) at
@@ -39,6 +43,7 @@ from rclpy.serialization import deserialize_message
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 
+from zmp_balance.control.command_output import CommandOutput
 from zmp_balance.control.design import LqDesign, LqDesignError, two_mass_servo_design
 from zmp_balance.control.law import ServoController
 from zmp_balance.control.supervisor import LoopStats, Mode, Supervisor, Throttle
@@ -55,7 +60,8 @@ from zmp_balance.params import CONTROLLER, ControllerConfig, ParameterError
 
 __all__ = ["ControllerNode", "design_for", "main", "point_stamped_x"]
 
-READ_ONLY = ("joint_names", "control_rate_hz", "loop_mode", "diagnostics_rate_hz")
+READ_ONLY = ("joint_names", "control_rate_hz", "loop_mode", "diagnostics_rate_hz",
+             "joint_position_limits")
 """Fixed after start: they shape the node's timers and name lookup."""
 
 REDESIGN = ("robot.", "weights.", "design", "allow_l2_zero")
@@ -123,6 +129,7 @@ class ControllerNode(Node):
         self._design = design
         self._servo = ServoController(design.K, config.acceleration_limits)
         self._sup = Supervisor(config, self._servo)
+        self._output = CommandOutput(config)
         self._stats = LoopStats()
         self._throttle = Throttle(WARN_PERIOD)
         self._pending: tuple[dict[str, Any], ControllerConfig, LqDesign | None] | None = None
@@ -136,7 +143,7 @@ class ControllerNode(Node):
         self._cmd_dim = self._cmd.layout.dim[0]  # label: stamp of the joint state used
         self._cmd.data = [0.0, 0.0]
         self._cmd_data = self._cmd.data  # array('d'): written in place each tick
-        self._cmd_pub = self.create_publisher(Float64MultiArray, "joint_acceleration_command",
+        self._cmd_pub = self.create_publisher(Float64MultiArray, self._output.topic,
                                               COMMAND_QOS)
         self._diag_pub = self.create_publisher(DiagnosticArray, "diagnostics", RELIABLE_QOS)
         self.create_subscription(JointState, "joint_states", self._on_joint_state,
@@ -155,7 +162,8 @@ class ControllerNode(Node):
         self.add_post_set_parameters_callback(self._apply_parameters)
         self.get_logger().info(
             f"LQ servo ({config.design}, {config.control_rate_hz:g} Hz, loop_mode "
-            f"{config.loop_mode}) K = {_format_gain(design)}; waiting for joint_states "
+            f"{config.loop_mode}) K = {_format_gain(design)}; command_interface "
+            f"{config.command_interface} on {self._output.topic}; waiting for joint_states "
             f"{list(config.joint_names)} and zmp/measured")
 
     # -- inputs ----------------------------------------------------------------------------
@@ -205,6 +213,8 @@ class ControllerNode(Node):
         start = self._now()
         command = self._sup.tick(start)
         if command is not None:
+            if self._output.integrator is not None:
+                command = self._output.output(command, self._sup, start)
             data = self._cmd_data
             data[0], data[1] = command
             self._cmd_pub.publish(self._cmd)
@@ -242,6 +252,7 @@ class ControllerNode(Node):
         self._pending = None
         self._values, self._config = merged, config
         self._sup.configure(config)
+        self._output.configure(config)
         if design is not None:
             self._servo.set_gain(design.K)  # one assignment of the new gain tuple
             self._design = design
@@ -263,6 +274,9 @@ class ControllerNode(Node):
             level, message = DiagnosticStatus.OK, "tracking the ZMP reference"
             if sup.saturated:
                 level, message = DiagnosticStatus.WARN, "command saturated at acceleration_limits"
+            elif self._output.clipped:
+                level, message = (DiagnosticStatus.WARN, "setpoint clipped at velocity_limits "
+                                                         "or joint_position_limits")
         elif mode is Mode.RESUMING:
             level, message = DiagnosticStatus.WARN, "inputs back: blending into the LQ command"
         elif mode is Mode.SAFE:
@@ -303,6 +317,8 @@ class ControllerNode(Node):
             "rejected_zmp": str(counters.zmp_rejected),
             "rejected_references": str(counters.reference_rejected),
             "references_clamped": str(counters.reference_clamped),
+            "command_interface": self._output.interface,
+            **self._output.diagnostics(),
         }
         status = DiagnosticStatus(level=level, name=f"{self.get_name()}: ZMP balance controller",
                                   message=message, hardware_id=self.get_fully_qualified_name(),

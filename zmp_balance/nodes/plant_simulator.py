@@ -4,7 +4,13 @@
 the two point masses of eq. (7) with the foot bolted down; ``engine: mujoco`` is
 :class:`zmp_balance.plants.mujoco.MujocoPlant`, rigid bodies with the foot free on the floor
 (imported only when chosen, so the point-mass engine needs no MuJoCo). Topics, services and
-the parameter file are the same for both (docs/plant_simulator.md).
+the parameter file are the same for both (docs/plant_simulator.md). With ``command_interface``
+velocity or position the point-mass engine's joints are servos
+(:class:`zmp_balance.plants.servo.ServoJointPlant`, ``servo.*``: bandwidth, damping,
+interpolation; the drive's acceleration clipped to ``acceleration_limits``) taking
+``joint_velocity_command`` [θ̇1, θ̇2] rad/s or ``joint_position_command`` [θ1, θ2] rad instead
+of ``joint_acceleration_command`` (docs/command_interfaces.md); engine mujoco takes
+accelerations only.
 
 Subscribes:
   ``joint_acceleration_command`` (std_msgs/Float64MultiArray, data = [θ̈1, θ̈2] in
@@ -66,6 +72,7 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Bool, Float64, Float64MultiArray
 from std_srvs.srv import Trigger
 
+from zmp_balance.control.command_output import TOPICS
 from zmp_balance.control.supervisor import Throttle
 from zmp_balance.nodes.common import (
     EVENT_QOS,
@@ -140,7 +147,15 @@ def make_engine(config: PlantConfig, start_time: float, warn: Any = None) -> Pla
     its model is invalid.
     """
     if config.engine == "point_mass":
+        if config.command_interface != "acceleration":
+            from zmp_balance.plants.servo import ServoJointPlant
+
+            return ServoJointPlant(config, config.servo, start_time)
         return PlantSimulator(config, start_time)
+    if config.command_interface != "acceleration":
+        raise ParameterError("command_interface", config.command_interface,
+                             "engine mujoco takes acceleration commands only (position and "
+                             "velocity actuators are not there yet); use engine point_mass")
     try:
         import mujoco
 
@@ -196,7 +211,8 @@ READ_ONLY = (
     "initial_state", "acceleration_limits", "joint_position_limits", "command_timeout",
     "timeout_damping", "noise.seed", "noise.joint_position_std", "noise.joint_velocity_std",
     "noise.zmp_std", "engine", "mujoco.model_file", "mujoco.sole", "mujoco.torque_limits",
-    "mujoco.friction", "wrench_frame_id")
+    "mujoco.friction", "wrench_frame_id", "command_interface", "servo.bandwidth_hz",
+    "servo.damping_ratio", "servo.interpolation")
 """Everything but ``push.impulse`` is fixed after start (restart the simulator to change it)."""
 
 
@@ -265,9 +281,9 @@ class PlantSimulatorNode(Node):
         self._fallen_pub = self.create_publisher(Bool, "foot/fallen", LATCHED_QOS)
         self._fallen_pub.publish(Bool(data=False))
         self._diag_pub = self.create_publisher(DiagnosticArray, "~/diagnostics", RELIABLE_QOS)
+        self._topic = TOPICS[config.command_interface]
         self._command_sub = self.create_subscription(
-            Float64MultiArray, "joint_acceleration_command", self._on_command,
-            SENSOR_SUBSCRIBE_QOS)
+            Float64MultiArray, self._topic, self._on_command, SENSOR_SUBSCRIBE_QOS)
         # The tick takes the newest command itself (_take_command), so the executor wakes once
         # per tick instead of once per tick and once per command: the physics holds the latest
         # command until the next tick anyway. Hidden from the executor's wait set (rclpy keeps
@@ -287,7 +303,14 @@ class PlantSimulatorNode(Node):
             f"simulating {list(config.joint_names)} on engine '{config.engine}' at "
             f"{config.physics_rate_hz:g} Hz ({self._zmp_source()}), publishing at "
             f"{config.publish_rate_hz:g} Hz; joints held at rest until "
-            f"joint_acceleration_command arrives")
+            f"{self._topic} arrives{self._servo_text()}")
+
+    def _servo_text(self) -> str:
+        servo = self._config.servo
+        if self._config.command_interface == "acceleration":
+            return ""
+        return (f" ({servo.interface} servos at {list(servo.bandwidth_hz)} Hz, damping "
+                f"{servo.damping_ratio:g}, {servo.interpolation} interpolation)")
 
     def _mujoco_warning(self, text: str) -> None:
         self._warn("mujoco", f"MuJoCo: {text.strip()}")
@@ -300,13 +323,12 @@ class PlantSimulatorNode(Node):
     def _on_command(self, msg: Float64MultiArray) -> None:
         data = msg.data
         if len(data) != 2:
-            self._warn("command_length", f"ignored joint_acceleration_command with {len(data)} "
+            self._warn("command_length", f"ignored {self._topic} with {len(data)} "
                                          f"values (expected 2: {list(self._config.joint_names)})")
             self._plant.commands_rejected += 1
             return
         if not self._plant.command(data[0], data[1], self._now()):
-            self._warn("command_nan", f"ignored non-finite joint_acceleration_command "
-                                      f"{list(data)}")
+            self._warn("command_nan", f"ignored non-finite {self._topic} {list(data)}")
 
     def _on_push(self, msg: Float64MultiArray) -> None:
         data = msg.data
@@ -414,11 +436,17 @@ class PlantSimulatorNode(Node):
         if sample.commanded != self._commanded:
             previous, self._commanded = self._commanded, sample.commanded
             if sample.commanded:
-                self.get_logger().info("joint_acceleration_command arriving: following it")
+                self.get_logger().info(f"{self._topic} arriving: following it")
             elif previous is not None:
                 self.get_logger().warning(
-                    f"no joint_acceleration_command for {self._config.command_timeout:g} s: "
-                    f"bringing the joints to rest")
+                    f"no {self._topic} for {self._config.command_timeout:g} s: "
+                    f"{self._timeout_action()}")
+
+    def _timeout_action(self) -> str:
+        return {"acceleration": "bringing the joints to rest",
+                "velocity": "the drives bring their velocity setpoints to 0",
+                "position": "the drives hold their last position setpoints"
+                }[self._config.command_interface]
 
     def _publish_foot_pose(self, sec: int, nanosec: int) -> None:
         values = self._plant.foot_pose()
