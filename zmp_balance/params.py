@@ -413,6 +413,10 @@ SCHEMA: tuple[ParamSpec, ...] = (
     _spec("servo.interpolation", "linear",
           "How the simulated drives move between setpoints: 'linear' over the last arrival "
           "interval or 'hold'", (PLANT,), choices=("linear", "hold"), read_only=True),
+    _spec("servo.interpolation_period", 0.0,
+          "Segment length [s] of the drives' linear interpolation (their own sync cycle, e.g. "
+          "the controller's period); 0: the last arrival interval", (PLANT,), min_value=0.0,
+          max_value=0.05, read_only=True),
     # Setpoint publisher.
     _spec("profile", "constant", "'constant' (value), 'step', 'square' or 'sine'", (SETPOINT,),
           choices=("constant", "step", "square", "sine")),
@@ -628,8 +632,9 @@ def _plant_servo(v: Mapping[str, Any]) -> Any:
     from zmp_balance.plants.servo import ServoConfig  # imports this module
 
     bandwidth, zeta = _servo_options(v)
+    period = _non_negative("servo.interpolation_period", v["servo.interpolation_period"])
     return ServoConfig(_choice(v, "command_interface"), bandwidth, zeta,
-                       _choice(v, "servo.interpolation"))
+                       _choice(v, "servo.interpolation"), interpolation_period=period)
 
 
 @dataclass(frozen=True)

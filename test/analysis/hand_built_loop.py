@@ -163,3 +163,55 @@ def last_negative(step: float = 0.1, duration: float = 5.0, dt: float = 1e-4) ->
     p = step * np.asarray(control.step_response(closed_loop(), T=t).outputs).reshape(-1)
     last = int(np.nonzero(p < 0.0)[0][-1])
     return _crossing(t, p, last + 1, 0.0)
+
+
+def servo_closed_loop(interface: str, bandwidth_hz: float, zeta: float = 0.7,
+                      tau: float = 1.0, lead: bool = True) -> control.StateSpace:
+    """p_ref → p of the paper's continuous LQ servo acting through joint servos, by hand.
+
+    State [θ (2), θ̇ (2), r (2), w (2), z, v]. The controller u = −K [θ, θ̇, z, v] (K of
+    :func:`lq_gain`); its u integrated into setpoints with a leak 1/τ toward the joints,
+    ṙ = w − (r − θ)/τ, ẇ = u − (w − θ̇)/τ; sent with the servo's inverse when ``lead``:
+    r_cmd = r + (2ζ/ω) w + u/ω² (position), w_cmd = w + u/ω (velocity). The drives:
+    θ̈ = ω² (r_cmd − θ) − 2ζω θ̇ (position) or θ̈ = ω (w_cmd − θ̇) (velocity). The ZMP
+    p = C1 θ + D θ̈ of eq. (7), ż = p_ref − p, v̇ = θ2. Linear, no limits, no delay.
+    """
+    c1, d = zmp_matrices()
+    k = lq_gain()
+    omega = 2.0 * math.pi * bandwidth_hz
+    n = 10
+    th, dth, r, w, z, v = slice(0, 2), slice(2, 4), slice(4, 6), slice(6, 8), 8, 9
+    # u = −K [θ, θ̇, z, v] as a row map of the full state.
+    ku = np.zeros((2, n))
+    ku[:, th], ku[:, dth], ku[:, z], ku[:, v] = -k[:, 0:2], -k[:, 2:4], -k[:, 4], -k[:, 5]
+    eye = np.eye(2)
+    sel = {name: np.zeros((2, n)) for name in ("th", "dth", "r", "w")}
+    sel["th"][:, th], sel["dth"][:, dth], sel["r"][:, r], sel["w"][:, w] = eye, eye, eye, eye
+    gain = 1.0 if lead else 0.0
+    if interface == "position":
+        r_cmd = sel["r"] + gain * (2.0 * zeta / omega * sel["w"] + ku / omega**2)
+        acc = omega**2 * (r_cmd - sel["th"]) - 2.0 * zeta * omega * sel["dth"]
+    elif interface == "velocity":
+        w_cmd = sel["w"] + gain * ku / omega
+        acc = omega * (w_cmd - sel["dth"])
+    else:
+        raise ValueError(interface)
+    a = np.zeros((n, n))
+    a[th] = sel["dth"]
+    a[dth] = acc
+    a[r] = sel["w"] - (sel["r"] - sel["th"]) / tau
+    a[w] = ku - (sel["w"] - sel["dth"]) / tau
+    p_row = c1 @ sel["th"] + d @ acc
+    a[z] = -p_row
+    a[v, 1] = 1.0
+    b = np.zeros((n, 1))
+    b[z, 0] = 1.0
+    return control.ss(a, b, p_row.reshape(1, n), np.zeros((1, 1)))
+
+
+def servo_step_figures(interface: str, bandwidth_hz: float, step: float = 0.1,
+                       duration: float = 10.0, dt: float = 1e-4, **kw) -> StepFigures:
+    """The figures of :func:`servo_closed_loop`'s response to a ``step`` of p_ref."""
+    t = np.linspace(0.0, duration, round(duration / dt) + 1)
+    response = control.step_response(servo_closed_loop(interface, bandwidth_hz, **kw), T=t)
+    return figures_of(t, step * np.asarray(response.outputs).reshape(-1), step)

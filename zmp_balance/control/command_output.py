@@ -18,8 +18,11 @@ rules around the :class:`~zmp_balance.control.supervisor.Supervisor` (docs/comma
   joint is farther than ``setpoint_resync_error`` from its position setpoint, which a drive
   tracking its setpoint cannot be: the robot restarted underneath (back at its initial state)
   and the setpoints restart from the measured joints (``resyncs``).
-* **dt** is the time since the previous tick (the plant moves in real time), the control
-  period at a (re)start, at most ``state_timeout``.
+* **dt** is the control period, not the time since the previous tick: setpoint k belongs to
+  period k, as the discrete design assumes. After a late tick (a starved process) the
+  setpoint goes on from where it was, where the drive held the joint, instead of jumping by
+  w·(delay), which a drive turns into an acceleration spike ω·Δw or ω²·Δr (seen over DDS on a
+  loaded machine: 0.1 m ZMP spikes on a 10 Hz velocity servo with elapsed-time integration).
 * **Last check.** Every value returned is finite and within its limits (position range, or
   |w| ≤ velocity limit); the integrator guarantees it, and if it ever did not, the previous
   value is held instead (``unsafe``). Every tick a limit changed is counted (``clipped``).
@@ -27,7 +30,6 @@ rules around the :class:`~zmp_balance.control.supervisor.Supervisor` (docs/comma
 
 from __future__ import annotations
 
-import math
 from collections.abc import Sequence
 from typing import Any
 
@@ -60,7 +62,6 @@ class CommandOutput:
         self.resyncs = 0
         self.unsafe = 0
         self._mode = Mode.WAITING
-        self._time = math.nan
         self._last = (0.0, 0.0)
         self.configure(config)
 
@@ -83,18 +84,14 @@ class CommandOutput:
         mode = sup.mode
         joints = (sup.theta1, sup.theta2, sup.dtheta1, sup.dtheta2)
         fresh = now - sup.state_time <= sup.timeout
-        dt = now - self._time
-        dt = self.period if not dt >= 0.0 else min(dt, self.timeout)  # NaN: the first tick
         if not integrator.initialised:
             integrator.reinitialise(*joints)
-            dt = self.period
         elif self._mode is Mode.SAFE and mode is not Mode.SAFE and fresh and self._far(joints):
             integrator.reinitialise(*joints)
             self.resyncs += 1
-            dt = self.period
         self._mode = mode
-        self._time = now
-        setpoint = integrator.update(command[0], command[1], dt, joints if fresh else None)
+        setpoint = integrator.update(command[0], command[1], self.period,
+                                     joints if fresh else None)
         values = self._checked(setpoint.values)
         self.clipped = setpoint.clipped
         if setpoint.clipped:

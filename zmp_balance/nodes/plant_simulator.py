@@ -212,7 +212,7 @@ READ_ONLY = (
     "timeout_damping", "noise.seed", "noise.joint_position_std", "noise.joint_velocity_std",
     "noise.zmp_std", "engine", "mujoco.model_file", "mujoco.sole", "mujoco.torque_limits",
     "mujoco.friction", "wrench_frame_id", "command_interface", "servo.bandwidth_hz",
-    "servo.damping_ratio", "servo.interpolation")
+    "servo.damping_ratio", "servo.interpolation", "servo.interpolation_period")
 """Everything but ``push.impulse`` is fixed after start (restart the simulator to change it)."""
 
 
