@@ -528,6 +528,10 @@ def _interface_options(v: Mapping[str, Any]) -> dict[str, Any]:
     from zmp_balance.control.interfaces import InterfaceLimits  # imports this module
 
     position = _finite_vector("joint_position_limits", v["joint_position_limits"], 4)
+    if not (position[0] < position[1] and position[2] < position[3]):
+        raise ParameterError("joint_position_limits", v["joint_position_limits"],
+                             "must be [theta1_min, theta1_max, theta2_min, theta2_max] with "
+                             "min < max")
     limits = InterfaceLimits(position=tuple(float(x) for x in position),
                              velocity=_limits("velocity_limits", v["velocity_limits"]),
                              acceleration=_limits("acceleration_limits",

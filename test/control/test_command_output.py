@@ -136,3 +136,16 @@ def test_garbage_never_takes_a_setpoint_outside_its_limits(interface):
             assert low <= x <= high, (k, values)
         t += rng.choice([DT, DT, 0.0, 0.05, 0.3])
     assert out.clipped_commands > 0 and out.unsafe == 0
+
+
+def test_engine_mujoco_refuses_a_setpoint_interface_with_one_line():
+    from zmp_balance.nodes.plant_simulator import make_engine
+    from zmp_balance.params import ParameterError, PlantConfig
+    from zmp_balance.plants.servo import ServoJointPlant
+
+    config = PlantConfig.from_parameters({"engine": "mujoco", "command_interface": "position"})
+    with pytest.raises(ParameterError, match="engine mujoco takes acceleration commands only"):
+        make_engine(config, 0.0)
+    servo = make_engine(PlantConfig.from_parameters({"command_interface": "velocity"}), 0.0)
+    assert isinstance(servo, ServoJointPlant) and servo.servo.interface == "velocity"
+

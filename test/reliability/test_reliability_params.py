@@ -93,6 +93,14 @@ START_CASES = [
     ("plant_simulator", "physics_rate", 1000.0,
      "unknown parameter (did you mean 'physics_rate_hz'?)"),
     ("setpoint", "rate_hz", 1e5, "must be <= 1000 Hz"),
+    # Command interfaces (docs/command_interfaces.md).
+    ("controller", "command_interface", "torque", "must be one of acceleration, velocity, "
+                                                  "position"),
+    ("plant_simulator", "command_interface", "effort", "must be one of acceleration, velocity"),
+    ("controller", "velocity_limits", [2.0, 0.0], "every limit must be > 0"),
+    ("controller", "setpoint_leak_time_constant", 0.0, "must be > 0 s (.inf: no leak)"),
+    ("controller", "joint_position_limits", [0.5, -0.5, -1.5, 1.5], "min < max"),
+    ("plant_simulator", "servo.bandwidth_hz", [20.0, -1.0], "every bandwidth must be > 0 Hz"),
 ]
 # These go in with -p instead of a file (both paths must give the same one line).
 BY_COMMAND_LINE = {("controller", "robot.m1", "nan"), ("controller", "state_timeout", "0.0"),
