@@ -417,6 +417,14 @@ SCHEMA: tuple[ParamSpec, ...] = (
           "Segment length [s] of the drives' linear interpolation (their own sync cycle, e.g. "
           "the controller's period); 0: the last arrival interval", (PLANT,), min_value=0.0,
           max_value=0.05, read_only=True),
+    _spec("mujoco.servo_kp", [0.0, 0.0],
+          "Engine 'mujoco', command_interface position: drive stiffness [ankle, waist] in "
+          "N*m/rad, tau = kp (r - theta) - kd dtheta; 0: I omega^2 (I: the hinge's inertia)",
+          (PLANT,), min_value=0.0, read_only=True),
+    _spec("mujoco.servo_kd", [0.0, 0.0],
+          "Engine 'mujoco': drive damping [ankle, waist] in N*m*s/rad (velocity: tau = kd (w - "
+          "dtheta)); 0: 2 zeta omega I (position), I omega (velocity)", (PLANT,),
+          min_value=0.0, read_only=True),
     # Setpoint publisher.
     _spec("profile", "constant", "'constant' (value), 'step', 'square' or 'sine'", (SETPOINT,),
           choices=("constant", "step", "square", "sine")),
@@ -631,6 +639,13 @@ class MujocoOptions:
                    friction=_positive("mujoco.friction", values["mujoco.friction"]))
 
 
+def _gains(name: str, value: Any) -> tuple[float, float]:
+    gains = _finite_vector(name, value, 2)
+    if np.any(gains < 0.0):
+        raise ParameterError(name, value, "every gain must be >= 0 (0: from servo.bandwidth_hz)")
+    return float(gains[0]), float(gains[1])
+
+
 def _plant_servo(v: Mapping[str, Any]) -> Any:
     """The simulated drives (a :class:`~zmp_balance.plants.servo.ServoConfig`)."""
     from zmp_balance.plants.servo import ServoConfig  # imports this module
@@ -667,6 +682,8 @@ class PlantConfig:
     wrench_frame_id: str = "foot_ft"
     command_interface: str = "acceleration"
     servo: Any = None
+    mujoco_servo_kp: tuple[float, float] = (0.0, 0.0)
+    mujoco_servo_kd: tuple[float, float] = (0.0, 0.0)
 
     @classmethod
     def from_parameters(cls, values: Mapping[str, Any]) -> PlantConfig:
@@ -715,6 +732,8 @@ class PlantConfig:
             wrench_frame_id=wrench_frame,
             command_interface=_choice(v, "command_interface"),
             servo=_plant_servo(v),
+            mujoco_servo_kp=_gains("mujoco.servo_kp", v["mujoco.servo_kp"]),
+            mujoco_servo_kd=_gains("mujoco.servo_kd", v["mujoco.servo_kd"]),
         )
 
 

@@ -138,14 +138,20 @@ def test_garbage_never_takes_a_setpoint_outside_its_limits(interface):
     assert out.clipped_commands > 0 and out.unsafe == 0
 
 
-def test_engine_mujoco_refuses_a_setpoint_interface_with_one_line():
+
+def test_the_plant_engine_follows_command_interface():
     from zmp_balance.nodes.plant_simulator import make_engine
-    from zmp_balance.params import ParameterError, PlantConfig
+    from zmp_balance.params import PlantConfig
+    from zmp_balance.plants.point_mass import PlantSimulator
     from zmp_balance.plants.servo import ServoJointPlant
 
-    config = PlantConfig.from_parameters({"engine": "mujoco", "command_interface": "position"})
-    with pytest.raises(ParameterError, match="engine mujoco takes acceleration commands only"):
-        make_engine(config, 0.0)
     servo = make_engine(PlantConfig.from_parameters({"command_interface": "velocity"}), 0.0)
     assert isinstance(servo, ServoJointPlant) and servo.servo.interface == "velocity"
+    plain = make_engine(PlantConfig.from_parameters({}), 0.0)
+    assert type(plain) is PlantSimulator
+    pytest.importorskip("mujoco")
+    from zmp_balance.plants.mujoco_servo import MujocoServoPlant
 
+    drives = make_engine(PlantConfig.from_parameters({"engine": "mujoco",
+                                                      "command_interface": "position"}), 0.0)
+    assert isinstance(drives, MujocoServoPlant) and drives.servo.interface == "position"

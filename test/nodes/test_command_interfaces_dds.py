@@ -143,3 +143,54 @@ def test_each_interface_balances_the_step_as_the_hand_built_servo_loop(
     assert values["servo_lead"] == str(lead).lower()
     assert values["setpoint_unsafe"] == "0" and values["unsafe_commands"] == "0"
     assert values["setpoint_reinitialised"] == "1" and values["setpoint_resyncs"] == "0"
+
+
+MUJOCO_CASES = [("velocity", 10.0), ("position", 2.0)]
+
+
+@pytest.mark.parametrize(("interface", "bandwidth"), MUJOCO_CASES,
+                         ids=[f"{i}-{f:g}Hz" for i, f in MUJOCO_CASES])
+def test_the_mujoco_robot_with_servo_drives_takes_the_step(launcher, observer, interface,
+                                                          bandwidth):
+    """engine mujoco, hinges driven by position / velocity drives (plants/mujoco_servo.py):
+    the rigid robot on its free foot through the 0.1 m step: the CoP ends within 2 % of it,
+    the foot stays flat and put (tilt < 0.5 deg, slip < 5 mm, never off the floor)."""
+    pytest.importorskip("mujoco")
+    zmp = observer.collect(PointStamped, "zmp/measured")
+    setpoints = observer.collect(Float64MultiArray, f"joint_{interface}_command")
+    foot = observer.collect(DiagnosticArray, "plant_simulator/diagnostics")
+    shared = {"command_interface": interface, "servo.bandwidth_hz": [bandwidth, bandwidth]}
+    plant = launcher.start("plant_simulator", env={"MUJOCO_GL": "egl"}, parameters={
+        **shared, "engine": "mujoco", "servo.interpolation_period": 1.0 / RATE})
+    controller = launcher.start("controller", parameters=shared)
+    live = [plant, controller]
+    setpoints.wait_for(count=50, processes=live, what="the loop to be live")
+    start = zmp.wait_for(count=20, processes=live)[-1][1].point.x
+    assert abs(start) < 1e-3
+    reference = observer.publisher(PointStamped, "zmp/reference", 10)
+    observer.wait_for_subscribers("zmp/reference", processes=live)
+    reference.publish(point(STEP))
+
+    def moved_at(items) -> float | None:
+        return next((stamp(m) for _, m in items if abs(m.point.x - start) > 2e-3 * STEP), None)
+
+    def done(items) -> bool:
+        t_move = moved_at(items)
+        return t_move is not None and stamp(items[-1][1]) > t_move + 6.0
+
+    items = zmp.wait_for(done, timeout=40.0, processes=live, what="6 s after the step")
+    t_move = moved_at(items)
+    window = [m.point.x for _, m in items if t_move + 5.0 <= stamp(m) <= t_move + 6.0]
+    assert len(window) > 50
+    error = max(abs(x - STEP) for x in window)
+    undershoot = -min(m.point.x - start for _, m in items if stamp(m) >= t_move)
+    print(f"mujoco {interface} {bandwidth:g} Hz: CoP error {1e3 * error:.2f} mm 5-6 s after "
+          f"the step, undershoot {1e3 * undershoot:.2f} mm")
+    assert error < 0.02 * STEP
+    values = {kv.key: kv.value for kv in foot.wait_for(
+        lambda items: stamp(items[-1][1]) > t_move + 6.0, processes=live)[-1][1].status[0].values}
+    assert values["engine"] == "mujoco" and values["fallen"] == "false"
+    assert float(values["max_tilt_deg"]) < 0.5, values
+    assert float(values["max_slip_m"]) < 0.005, values
+    assert values["contact_losses"] == "0"
+    assert assert_setpoints_within(setpoints.messages(), interface) > 1000

@@ -9,8 +9,9 @@ velocity or position the point-mass engine's joints are servos
 (:class:`zmp_balance.plants.servo.ServoJointPlant`, ``servo.*``: bandwidth, damping,
 interpolation; the drive's acceleration clipped to ``acceleration_limits``) taking
 ``joint_velocity_command`` [θ̇1, θ̇2] rad/s or ``joint_position_command`` [θ1, θ2] rad instead
-of ``joint_acceleration_command`` (docs/command_interfaces.md); engine mujoco takes
-accelerations only.
+of ``joint_acceleration_command`` (docs/command_interfaces.md); with engine mujoco the hinges
+have position or velocity drives (:class:`zmp_balance.plants.mujoco_servo.MujocoServoPlant`,
+gains ``mujoco.servo_kp``/``servo_kd`` or derived from ``servo.*``).
 
 Subscribes:
   ``joint_acceleration_command`` (std_msgs/Float64MultiArray, data = [θ̈1, θ̈2] in
@@ -152,10 +153,6 @@ def make_engine(config: PlantConfig, start_time: float, warn: Any = None) -> Pla
 
             return ServoJointPlant(config, config.servo, start_time)
         return PlantSimulator(config, start_time)
-    if config.command_interface != "acceleration":
-        raise ParameterError("command_interface", config.command_interface,
-                             "engine mujoco takes acceleration commands only (position and "
-                             "velocity actuators are not there yet); use engine point_mass")
     try:
         import mujoco
 
@@ -167,6 +164,10 @@ def make_engine(config: PlantConfig, start_time: float, warn: Any = None) -> Pla
     if warn is not None:
         mujoco.set_mju_user_warning(warn)
     try:
+        if config.command_interface != "acceleration":
+            from zmp_balance.plants.mujoco_servo import MujocoServoPlant
+
+            return MujocoServoPlant(config, config.servo, start_time)
         return MujocoPlant(config, start_time)
     except (ParameterError, PlantDivergedError):
         raise
@@ -212,7 +213,8 @@ READ_ONLY = (
     "timeout_damping", "noise.seed", "noise.joint_position_std", "noise.joint_velocity_std",
     "noise.zmp_std", "engine", "mujoco.model_file", "mujoco.sole", "mujoco.torque_limits",
     "mujoco.friction", "wrench_frame_id", "command_interface", "servo.bandwidth_hz",
-    "servo.damping_ratio", "servo.interpolation", "servo.interpolation_period")
+    "servo.damping_ratio", "servo.interpolation", "servo.interpolation_period",
+    "mujoco.servo_kp", "mujoco.servo_kd")
 """Everything but ``push.impulse`` is fixed after start (restart the simulator to change it)."""
 
 

@@ -21,7 +21,8 @@ hinge torques by inverse dynamics with the foot's (free joint's) acceleration ta
 τ = [M q̈_des + c − f_passive]_hinges with q̈_des = [0₆, a] (computed torque, assuming the foot
 stays put: the hinge rows of ``mj_inverse``, as floor contacts act only on the free joint),
 clipped to ``mujoco.torque_limits`` and applied as generalised forces (a model file's own
-actuators are switched off).
+actuators are switched off). :class:`~zmp_balance.plants.mujoco_servo.MujocoServoPlant`
+replaces the computed torque by position or velocity drives (``command_interface``).
 
 Sensors (each from the last physics step, i.e. at most h old):
 
@@ -463,19 +464,9 @@ class MujocoPlant(PlantEngine):
         """One mj_step with computed torques for hinge accelerations (a1, a2)."""
         m, d, ix = self.model, self.data, self._ix
         mujoco.mj_step1(m, d)
-        # τ = [M q̈_des + c − passive]_hinges with the foot's acceleration zero (computed
-        # torque: the hinge rows of mj_inverse). Plain floats from here: numpy's per-element
-        # access costs more than the physics of this small model.
         av, wv = ix.ankle_v, ix.waist_v
-        qacc = self._qacc
-        qacc[av], qacc[wv] = a1, a2
-        mujoco.mj_mulM(m, d, self._mq, qacc)
-        mq = self._mq.tolist()
-        bias = self._bias.tolist()
-        passive = self._passive.tolist()  # a file's joint damping or springs
+        t1, t2 = self._hinge_torques(a1, a2)
         lim1, lim2 = self._tau_limits
-        t1 = mq[av] + bias[av] - passive[av]
-        t2 = mq[wv] + bias[wv] - passive[wv]
         t1 = lim1 if t1 > lim1 else (-lim1 if t1 < -lim1 else t1)
         t2 = lim2 if t2 > lim2 else (-lim2 if t2 < -lim2 else t2)
         applied = self._applied
@@ -494,6 +485,21 @@ class MujocoPlant(PlantEngine):
             self._pushed = True
         self.tau = (t1, t2)
         mujoco.mj_step2(m, d)
+
+    def _hinge_torques(self, a1: float, a2: float) -> tuple[float, float]:
+        """τ = [M q̈_des + c − passive]_hinges with the foot's acceleration zero (computed
+        torque: the hinge rows of mj_inverse), before the torque limits; after mj_step1.
+        Plain floats: numpy's per-element access costs more than the physics of this small
+        model. (:class:`~zmp_balance.plants.mujoco_servo.MujocoServoPlant`: the drives' law.)"""
+        m, d, ix = self.model, self.data, self._ix
+        av, wv = ix.ankle_v, ix.waist_v
+        qacc = self._qacc
+        qacc[av], qacc[wv] = a1, a2
+        mujoco.mj_mulM(m, d, self._mq, qacc)
+        mq = self._mq.tolist()
+        bias = self._bias.tolist()
+        passive = self._passive.tolist()  # a file's joint damping or springs
+        return mq[av] + bias[av] - passive[av], mq[wv] + bias[wv] - passive[wv]
 
     def step(self) -> None:
         """One physics step of length h; raises PlantDivergedError if MuJoCo blew up. After a
