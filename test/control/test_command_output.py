@@ -155,3 +155,21 @@ def test_the_plant_engine_follows_command_interface():
     drives = make_engine(PlantConfig.from_parameters({"engine": "mujoco",
                                                       "command_interface": "position"}), 0.0)
     assert isinstance(drives, MujocoServoPlant) and drives.servo.interface == "position"
+
+
+def test_the_last_check_holds_the_previous_value_inside_the_limits():
+    # Limits that exclude 0, and an integrator that (as a mutant would) hands out garbage.
+    limits = {"joint_position_limits": [0.1, 0.4, -1.5, -0.2]}
+    sup, out = _loop(command_interface="position", **limits)
+
+    class Broken:
+        initialised = True
+
+        def update(self, *args):
+            from zmp_balance.control.interfaces import Setpoint
+            return Setpoint("position", (math.nan, 5.0), False)
+
+    out.integrator = Broken()
+    _tick(sup, out, 0.0, (0.2, -0.5, 0.0, 0.0))
+    values = out.output((0.0, 0.0), sup, 0.002)
+    assert values == (0.1, -0.2) and out.unsafe == 2

@@ -103,20 +103,19 @@ class CommandOutput:
         r = self.integrator.position
         return max(abs(r[0] - joints[0]), abs(r[1] - joints[1])) > self.resync_error
 
+    def _range(self, j: int) -> tuple[float, float]:
+        if self.interface == "position":
+            return self.limits.position_range(j)
+        return -self.limits.velocity[j], self.limits.velocity[j]
+
     def _checked(self, values: tuple[float, float]) -> tuple[float, float]:
-        lim = self.limits
-        ok = True
-        for j, x in enumerate(values):
-            if self.interface == "position":
-                low, high = lim.position_range(j)
-            else:
-                high = lim.velocity[j]
-                low = -high
-            ok = ok and low <= x <= high  # False for NaN as well
-        if ok:
-            return values
+        ranges = (self._range(0), self._range(1))
+        if all(low <= x <= high for x, (low, high) in zip(values, ranges, strict=True)):
+            return values  # (False for NaN as well)
         self.unsafe += 1
-        return self._last
+        # The previous value, itself brought inside the (possibly changed) limits.
+        return tuple(min(max(x, low), high)  # type: ignore[return-value]
+                     for x, (low, high) in zip(self._last, ranges, strict=True))
 
     def diagnostics(self) -> dict[str, str]:
         """Keys for the controller's diagnostics (empty for the acceleration interface)."""
