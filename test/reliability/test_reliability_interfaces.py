@@ -14,7 +14,8 @@ import numpy as np
 import pytest
 import ros_harness
 from diagnostic_msgs.msg import DiagnosticArray
-from reliability_support import PLANT_UPSTREAM, set_forwarding, start_relay
+from geometry_msgs.msg import PointStamped
+from reliability_support import PLANT_UPSTREAM, set_forwarding, start_relay, wait_settled
 from ros_harness import diagnostic_values, point, stamp
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
@@ -163,3 +164,53 @@ def test_safe_mode_and_resume_are_bumpless_on_position_commands(launcher, observ
     around = np.array([list(m.data) for m in items[max(0, first - 50): first + 250]])
     assert np.all(np.abs(np.diff(around, axis=0)) <= np.array([2.0, 4.0]) * 0.002 + 1e-12)
     assert all(_within(list(m.data), "position", (-0.5, 0.5, -1.5, 1.5), ()) for m in items)
+
+
+def test_a_restarted_plant_gets_setpoints_from_where_it_stands(launcher, observer):
+    """The plant crashes while leaning into the step and comes back upright at rest: the
+    position setpoints restart from the new plant's joints (setpoint_resyncs), not from where
+    the old plant's joints were (0.07 rad away: a 2 Hz drive would lunge at 10 rad/s² for it),
+    and the loop takes the new plant through the step again."""
+    setpoints = observer.collect(Float64MultiArray, "joint_position_command")
+    diagnostics = observer.collect(DiagnosticArray, "diagnostics")
+    zmp = observer.collect(PointStamped, "zmp/measured")
+    shared = {"command_interface": "position", "servo.bandwidth_hz": [2.0, 2.0]}
+    plant_parameters = {**shared, "servo.interpolation_period": 0.002}
+    first = launcher.start("plant_simulator", parameters=plant_parameters, expect_failure=True)
+    controller = launcher.start("controller", parameters={**shared, "diagnostics_rate_hz": 10.0})
+    diagnostics.wait_for(lambda items: diagnostic_values(items[-1][1]).get("watchdog")
+                         == "active", processes=[first, controller])
+    reference = observer.publisher(PointStamped, "zmp/reference", 10)
+    observer.wait_for_subscribers("zmp/reference", processes=[controller])
+    reference.publish(point(STEP))
+    setpoints.wait_for(lambda items: items[-1][1].data[0] > 0.07, timeout=20.0,
+                       processes=[first, controller], what="the ankle leaning into the step")
+    first.kill()  # SIGKILL: a crash
+    killed = time.time()
+    diagnostics.wait_for(lambda items: diagnostic_values(items[-1][1]).get("watchdog")
+                         == "safe", timeout=5.0, processes=[controller], what="safe mode")
+    second = launcher.start("plant_simulator", parameters=plant_parameters)
+    live = [second, controller]
+    restarted = time.monotonic()
+    diagnostics.wait_for(lambda items: items[-1][0] > restarted and diagnostic_values(
+        items[-1][1]).get("watchdog") == "active", processes=live, what="active again")
+    values = diagnostic_values(diagnostics.latest())
+    assert values["setpoint_resyncs"] == "1", values["setpoint_resyncs"]
+
+    items = setpoints.messages()
+    first_new = next(i for i, m in enumerate(items) if _label_stamp(m) > killed)
+    last_old, resumed = list(items[first_new - 1].data), list(items[first_new].data)
+    # The joint state it came from: the new plant just started upright at rest (initial_state
+    # 0), its drives holding it until setpoints arrive; the safe-mode setpoints that reach it
+    # before its first joint state reaches the controller (a few ms) move it by at most
+    # 10 rad/s² (5 ms)²/2 ≈ 0.1 mrad. (The observer, discovering the new publisher late, may
+    # not have that state itself.)
+    print(f"restart: last setpoint {last_old}, first on the new plant {resumed}")
+    assert last_old[0] > 0.05  # the old plant's lean
+    # From the new joints: r = θ + dt θ̇ + dt²/2 a plus the lead's (2ζ/ω) w + a/ω², a within
+    # the controller's limits [10, 30] rad/s², w = θ̇ + dt a ≈ 0.
+    for j, limit in enumerate((10.0, 30.0)):
+        bound = limit / OMEGA**2 + 1.4 / OMEGA * 0.002 * limit + 1e-3
+        assert abs(resumed[j]) <= bound, (j, resumed, bound)
+    assert abs(resumed[0] - last_old[0]) > 0.05
+    wait_settled(zmp, STEP, 0.05 * STEP, restarted, timeout=30.0, processes=live)
