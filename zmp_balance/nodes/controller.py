@@ -10,7 +10,11 @@ Subscribes (relative names, so namespaces and remapping work):
 Publishes:
   ``joint_acceleration_command`` (std_msgs/Float64MultiArray, data = [θ̈1, θ̈2] in
   ``joint_names`` order, rad/s², reliable depth 1), like a ros2_control forward command
-  controller on acceleration interfaces; ``layout.dim[0].label`` is ``joints@<sec>.<nanosec>``,
+  controller on acceleration interfaces; with ``command_interface`` velocity or position
+  instead ``joint_velocity_command`` [θ̇1, θ̇2] rad/s or ``joint_position_command`` [θ1, θ2]
+  rad, the LQ acceleration integrated into setpoints within ``velocity_limits`` and
+  ``joint_position_limits`` (:mod:`zmp_balance.control.command_output`); the same layout.
+  ``layout.dim[0].label`` is ``joints@<sec>.<nanosec>``,
   the header stamp of the joint_states sample the command was computed from (its age; the
   benchmarks' latency correlation; forward command controllers read only ``data``);
   ``diagnostics`` (diagnostic_msgs/DiagnosticArray, reliable depth 10) at
@@ -54,6 +58,7 @@ from rclpy.serialization import deserialize_message
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 
+from zmp_balance.control.command_output import CommandOutput
 from zmp_balance.control.design import LqDesign, LqDesignError, two_mass_servo_design
 from zmp_balance.control.law import ServoController
 from zmp_balance.control.mpc import MpcCounters, SupportMpc, support_mpc_for
@@ -73,7 +78,7 @@ from zmp_balance.params import CONTROLLER, ControllerConfig, ParameterError
 __all__ = ["ControllerNode", "design_for", "main", "point_stamped_x", "wrench_stamped_fields"]
 
 READ_ONLY = ("joint_names", "control_rate_hz", "loop_mode", "diagnostics_rate_hz",
-             "zmp_source", "wrench.topics")
+             "zmp_source", "wrench.topics", "joint_position_limits")
 """Fixed after start: they shape the node's timers and name lookup."""
 
 REDESIGN = ("robot.", "weights.", "design", "allow_l2_zero")
@@ -190,6 +195,7 @@ class ControllerNode(Node):
         self._mpc_build_error = ""
         self._mpc_max_solve = math.nan
         self._fallbacks_seen = 0
+        self._output = CommandOutput(config)
         self._stats = LoopStats()
         self._throttle = Throttle(WARN_PERIOD)
         self._pending: tuple[dict[str, Any], ControllerConfig, LqDesign | None, bool] | None = \
@@ -204,7 +210,7 @@ class ControllerNode(Node):
         self._cmd_dim = self._cmd.layout.dim[0]  # label: stamp of the joint state used
         self._cmd.data = [0.0, 0.0]
         self._cmd_data = self._cmd.data  # array('d'): written in place each tick
-        self._cmd_pub = self.create_publisher(Float64MultiArray, "joint_acceleration_command",
+        self._cmd_pub = self.create_publisher(Float64MultiArray, self._output.topic,
                                               COMMAND_QOS)
         self._diag_pub = self.create_publisher(DiagnosticArray, "diagnostics", RELIABLE_QOS)
         self.create_subscription(JointState, "joint_states", self._on_joint_state,
@@ -239,7 +245,8 @@ class ControllerNode(Node):
                else "LQ servo")
         self.get_logger().info(
             f"{law} ({config.design}, {config.control_rate_hz:g} Hz, loop_mode "
-            f"{config.loop_mode}) K = {_format_gain(design)}; waiting for joint_states "
+            f"{config.loop_mode}) K = {_format_gain(design)}; command_interface "
+            f"{config.command_interface} on {self._output.topic}; waiting for joint_states "
             f"{list(config.joint_names)} and {zmp_input}")
 
     # -- inputs ----------------------------------------------------------------------------
@@ -321,6 +328,8 @@ class ControllerNode(Node):
         start = self._now()
         command = self._sup.tick(start)
         if command is not None:
+            if self._output.integrator is not None:
+                command = self._output.output(command, self._sup, start)
             data = self._cmd_data
             data[0], data[1] = command
             self._cmd_pub.publish(self._cmd)
@@ -359,6 +368,7 @@ class ControllerNode(Node):
         self._pending = None
         self._values, self._config = merged, config
         self._sup.configure(config)
+        self._output.configure(config)
         names = [p.name for p in parameters]
         if config.balance_mode == "mpc":
             if rebuild:
@@ -478,6 +488,9 @@ class ControllerNode(Node):
                                   f"{self._mpc_counters.fallbacks - self._fallbacks_seen} "
                                   f"period(s) of this window "
                                   f"(latest: {self._mpc_counters.last_fallback})")
+            elif self._output.clipped:
+                level, message = (DiagnosticStatus.WARN, "setpoint clipped at velocity_limits "
+                                                         "or joint_position_limits")
         elif mode is Mode.RESUMING:
             level, message = DiagnosticStatus.WARN, "inputs back: blending into the LQ command"
         elif mode is Mode.SAFE and not sup.in_contact:
@@ -526,6 +539,8 @@ class ControllerNode(Node):
             "references_clamped": str(counters.reference_clamped),
             **self._mpc_diagnostics(),
             "zmp_source": self._config.zmp_source,
+            "command_interface": self._output.interface,
+            **self._output.diagnostics(),
         }
         if self._config.zmp_source == "wrench":
             values.update({
