@@ -104,6 +104,17 @@ _BADQVEL = int(mujoco.mjtWarning.mjWARN_BADQVEL)
 _BADQACC = int(mujoco.mjtWarning.mjWARN_BADQACC)
 _DIVERGENCE_WARNINGS = (_BADQPOS, _BADQVEL, _BADQACC)
 
+_CONDATA = mujoco.mjtConDataField
+_NET_DATA = (1 << int(_CONDATA.mjCONDATA_FOUND) | 1 << int(_CONDATA.mjCONDATA_FORCE)
+             | 1 << int(_CONDATA.mjCONDATA_TORQUE) | 1 << int(_CONDATA.mjCONDATA_POS))
+"""Contact sensor data of a sole: found, force (3), torque (3), point (3), world axes."""
+_FOUND = 1 << int(_CONDATA.mjCONDATA_FOUND)
+_NETFORCE = 3
+"""Contact sensor reduce mode ``netforce``: the matched contacts' net wrench about their
+force-weighted centroid (one slot)."""
+SENSOR_PREFIX = "zmp_balance_"
+"""Prefix of the contact sensors the engine adds (``<prefix>sole<k>``, ``<prefix>floor``)."""
+
 
 def _f(x: float) -> str:
     return repr(float(x))
@@ -202,6 +213,10 @@ class _Indices:
     force_adr: int
     torque_adr: int
     site: int
+    sole_net: tuple[int, ...]
+    """sensordata address of each sole geom's net contact wrench with the floor."""
+    floor_found: int
+    """sensordata address of the number of contacts of the floor with any geom."""
 
 
 def _error(name: str, value: object, rule: str) -> ParameterError:
@@ -301,6 +316,10 @@ def _prepare(config: PlantConfig, mjcf: str | None = None) -> tuple[mujoco.MjMod
     # fight the computed torque.
     spec.option.disableflags |= mujoco.mjtDisableBit.mjDSBL_ACTUATION
     spec.option.gravity = [0.0, 0.0, -config.robot.g]
+    # Mid-phase collision culling and constraint islands only pay off with many bodies; here
+    # they cost ~2 µs a step and never change the result.
+    spec.option.disableflags |= mujoco.mjtDisableBit.mjDSBL_MIDPHASE | \
+        mujoco.mjtDisableBit.mjDSBL_ISLAND
     unnamed = [g for g in sole_geoms if not g.name]
     for k, geom in enumerate(unnamed):
         geom.name = f"{options.sole}_geom{k}"
@@ -308,6 +327,15 @@ def _prepare(config: PlantConfig, mjcf: str | None = None) -> tuple[mujoco.MjMod
     foot_name = foot.name or "foot"
     if not foot.name:
         foot.name = foot_name
+    # The sole's contact wrench and the floor's contact count in C, once per step, instead of
+    # a Python loop over mjData's contacts (costly at 1 kHz; see docs/mujoco.md).
+    geom_type, contact = mujoco.mjtObj.mjOBJ_GEOM, mujoco.mjtSensor.mjSENS_CONTACT
+    for k, name in enumerate(sole_names):
+        spec.add_sensor(name=f"{SENSOR_PREFIX}sole{k}", type=contact, objtype=geom_type,
+                        objname=floor_name, reftype=geom_type, refname=name,
+                        intprm=[_NET_DATA, _NETFORCE, 1])
+    spec.add_sensor(name=f"{SENSOR_PREFIX}floor", type=contact, objtype=geom_type,
+                    objname=floor_name, intprm=[_FOUND, 0, 1])
     try:
         model = spec.compile()
     except Exception as error:
@@ -343,7 +371,12 @@ def _prepare(config: PlantConfig, mjcf: str | None = None) -> tuple[mujoco.MjMod
         floor_geom=name2id(model, obj.mjOBJ_GEOM, floor_name),
         sole_geoms=sole_ids, foot_bodies=frozenset(foot_bodies),
         force_adr=int(model.sensor_adr[force_id]), torque_adr=int(model.sensor_adr[torque_id]),
-        site=site_id)
+        site=site_id,
+        sole_net=tuple(int(model.sensor_adr[name2id(model, obj.mjOBJ_SENSOR,
+                                                    f"{SENSOR_PREFIX}sole{k}")])
+                       for k in range(len(sole_names))),
+        floor_found=int(model.sensor_adr[name2id(model, obj.mjOBJ_SENSOR,
+                                                 f"{SENSOR_PREFIX}floor")]))
     return model, indices
 
 
@@ -357,6 +390,17 @@ def _site_to_foot(s: list[float], r: list[float], x: float, y: float, z: float
             r[2] * wx + r[5] * wy + r[8] * wz)
 
 
+def _mass_address(model: mujoco.MjModel, row: int, column: int) -> int:
+    """Where M[row, column] (row ≥ column) is in mjData.M, MuJoCo's sparse lower triangle."""
+    start = int(model.M_rowadr[row])
+    for k in range(start, start + int(model.M_rownnz[row])):
+        if int(model.M_colind[k]) == column:
+            return k
+    # M[row, column] is structurally zero only if neither dof is an ancestor of the other;
+    # _prepare makes the ankle the waist's ancestor.
+    raise ValueError(f"no entry M[{row}, {column}] in the model's sparse mass matrix")
+
+
 class MujocoPlant(PlantEngine):
     """The two-link robot as rigid bodies in MuJoCo, its foot free on the floor."""
 
@@ -368,11 +412,12 @@ class MujocoPlant(PlantEngine):
         self.model, self._ix = _prepare(config, mjcf)
         self.data = mujoco.MjData(self.model)
         self._rng = random.Random(config.noise_seed)
+        self._command_timeout = config.command_timeout
+        self._noisy = bool(config.joint_position_std or config.joint_velocity_std
+                           or config.zmp_std)
         ix = self._ix
         m, d = self.model, self.data
         self._tau_limits = config.mujoco.torque_limits
-        self._qacc = np.zeros(m.nv)
-        self._mq = np.zeros(m.nv)
         self._push = np.zeros(m.nv)
         self._push_force = 0.0
         self._pushed = False
@@ -388,10 +433,16 @@ class MujocoPlant(PlantEngine):
         # ``plant.data`` show in them.
         self._qpos, self._qvel, self._qacc_d = d.qpos, d.qvel, d.qacc
         self._bias, self._passive, self._applied = d.qfrc_bias, d.qfrc_passive, d.qfrc_applied
+        self._mass = d.M
+        self._hinge_block = (_mass_address(m, ix.ankle_v, ix.ankle_v),
+                             _mass_address(m, ix.waist_v, ix.ankle_v),
+                             _mass_address(m, ix.waist_v, ix.waist_v))
+        self._hinges = (ix.ankle_q, ix.waist_q, ix.ankle_v, ix.waist_v)
         self._warnings = d.warning.number
         self._foot_xmat, self._foot_xpos = d.xmat[ix.foot_body], d.xpos[ix.foot_body]
         self._site_xmat = d.site_xmat[ix.site]
         self._sensordata = d.sensordata
+        self._sole_net, self._floor_found = ix.sole_net, ix.floor_found
         self._subtree_com = d.subtree_com[0]
         self._limb_geoms = frozenset(g for g in range(m.ngeom) if m.geom_bodyid[g] != 0
                                      and m.geom_bodyid[g] not in ix.foot_bodies)
@@ -403,8 +454,6 @@ class MujocoPlant(PlantEngine):
         self.origin = np.array(d.xpos[ix.foot_body][:2])
         """Where the sole origin (foot body frame) stood on the floor after settling."""
         self._origin_x, self._origin_y = (float(v) for v in self.origin)
-        self.a = (0.0, 0.0)
-        """Hinge accelerations [rad/s²] of the last step (MuJoCo's, not the command)."""
         self.force_state = (theta1, theta2, dtheta1, dtheta2)
         """[θ1, θ2, θ̇1, θ̇2] at which the last contact forces and sensors were computed."""
         self._cop = self._com_x() - self._origin_x  # until the sole reports a CoP
@@ -464,18 +513,17 @@ class MujocoPlant(PlantEngine):
         m, d, ix = self.model, self.data, self._ix
         mujoco.mj_step1(m, d)
         # τ = [M q̈_des + c − passive]_hinges with the foot's acceleration zero (computed
-        # torque: the hinge rows of mj_inverse). Plain floats from here: numpy's per-element
-        # access costs more than the physics of this small model.
+        # torque: the hinge rows of mj_inverse), so M q̈_des needs only the hinges' 2x2 block
+        # of M (in mjData's sparse lower triangle, addresses taken once). Plain floats: numpy
+        # arithmetic costs more than the physics of this small model. Passive forces: a model
+        # file's joint damping or springs.
         av, wv = ix.ankle_v, ix.waist_v
-        qacc = self._qacc
-        qacc[av], qacc[wv] = a1, a2
-        mujoco.mj_mulM(m, d, self._mq, qacc)
-        mq = self._mq.tolist()
-        bias = self._bias.tolist()
-        passive = self._passive.tolist()  # a file's joint damping or springs
+        mass, bias, passive = self._mass, self._bias, self._passive
+        aa, wa, ww = self._hinge_block
+        maw = mass.item(wa)
+        t1 = mass.item(aa) * a1 + maw * a2 + bias.item(av) - passive.item(av)
+        t2 = maw * a1 + mass.item(ww) * a2 + bias.item(wv) - passive.item(wv)
         lim1, lim2 = self._tau_limits
-        t1 = mq[av] + bias[av] - passive[av]
-        t2 = mq[wv] + bias[wv] - passive[wv]
         t1 = lim1 if t1 > lim1 else (-lim1 if t1 < -lim1 else t1)
         t2 = lim2 if t2 > lim2 else (-lim2 if t2 < -lim2 else t2)
         applied = self._applied
@@ -502,10 +550,13 @@ class MujocoPlant(PlantEngine):
         self.steps += 1
         if self.fallen:
             return
-        ix = self._ix
-        qpos, qvel = self._qpos.tolist(), self._qvel.tolist()
-        before = (qpos[ix.ankle_q], qpos[ix.waist_q], qvel[ix.ankle_v], qvel[ix.waist_v])
-        a1, a2 = self.acceleration(before[2], before[3])
+        aq, wq, av, wv = self._hinges
+        qpos, qvel = self._qpos, self._qvel
+        before = (qpos.item(aq), qpos.item(wq), qvel.item(av), qvel.item(wv))
+        if self.time - self._last_command > self._command_timeout:  # timed_out(), in line
+            a1, a2 = self.acceleration(before[2], before[3])
+        else:
+            a1, a2 = self._u1, self._u2
         self._physics(a1, a2)
         # MuJoCo checks every qpos/qvel/qacc itself: on a NaN or |x| > 1e10 it warns and
         # resets the state silently. A warning here is a blow-up, never a reset to go on from.
@@ -516,16 +567,19 @@ class MujocoPlant(PlantEngine):
             raise PlantDivergedError(
                 f"mujoco diverged at t = {self.time:.4f} s: {', '.join(names)} (the state went "
                 f"non-finite or huge; try a higher physics_rate_hz or lower torque limits)")
-        qpos, qvel = self._qpos.tolist(), self._qvel.tolist()
-        if not (math.isfinite(qpos[ix.ankle_q]) and math.isfinite(qpos[ix.waist_q])
-                and math.isfinite(qvel[ix.ankle_v]) and math.isfinite(qvel[ix.waist_v])):
+        # One sum is finite only if every term is.
+        if not math.isfinite(qpos.item(aq) + qpos.item(wq) + qvel.item(av) + qvel.item(wv)):
             raise PlantDivergedError(f"mujoco diverged at t = {self.time:.4f} s: "
                                      f"non-finite joint state")
         self.force_state = before
-        qacc = self._qacc_d.tolist()
-        self.a = (qacc[ix.ankle_v], qacc[ix.waist_v])
         self._fresh = False
         self._check_fall()
+
+    @property
+    def a(self) -> tuple[float, float]:
+        """Hinge accelerations [rad/s²] of the last step (MuJoCo's, not the command)."""
+        av, wv = self._ix.ankle_v, self._ix.waist_v
+        return self._qacc_d.item(av), self._qacc_d.item(wv)
 
     # -- outputs -------------------------------------------------------------------------
 
@@ -536,49 +590,48 @@ class MujocoPlant(PlantEngine):
     def _check_fall(self) -> None:
         """Fallen: the sole tilted past FALL_TILT, or a geom of another body touches the floor
         (cheap enough for every step; the sensors are worked out only when sampled)."""
-        d, ix = self.data, self._ix
-        if self._foot_xmat[8] < self._cos_fall:
+        if self._foot_xmat.item(8) < self._cos_fall:
             self.fallen = True
             self.fall_reason = f"sole tilted more than {math.degrees(FALL_TILT):.0f} deg"
-        elif d.ncon:
-            floor, limbs = ix.floor_geom, self._limb_geoms
-            contacts = d.contact
-            # The geoms first: the efc addresses only for a limb on the floor (rare).
-            for k, (g1, g2) in enumerate(contacts.geom.tolist()):
-                if ((g1 == floor and g2 in limbs) or (g2 == floor and g1 in limbs)) \
-                        and contacts.efc_address[k] >= 0:
-                    self.fallen = True
-                    self.fall_reason = "a body other than the foot touches the floor"
-                    break
+            return
+        # The contact sensors count the floor's contacts and the soles' in C; only when the
+        # floor touches something else (rare) are mjData's contacts looked at.
+        sensor = self._sensordata
+        on_floor = sensor.item(self._floor_found)
+        if on_floor:
+            for adr in self._sole_net:
+                on_floor -= sensor.item(adr)
+            if on_floor > 0.0:
+                self._check_limbs()
+
+    def _check_limbs(self) -> None:
+        """Fallen if a geom of a body other than the foot is in contact with the floor."""
+        floor, limbs = self._ix.floor_geom, self._limb_geoms
+        contacts = self.data.contact
+        for k, (g1, g2) in enumerate(contacts.geom.tolist()):
+            if ((g1 == floor and g2 in limbs) or (g2 == floor and g1 in limbs)) \
+                    and contacts.efc_address[k] >= 0:  # < 0: in the margin, no constraint
+                self.fallen = True
+                self.fall_reason = "a body other than the foot touches the floor"
+                break
 
     def _measure(self) -> None:
         """CoP and F/T from the contact forces and sensors of the last step (once per step)."""
         if self._fresh:
             return
         self._fresh = True
-        d, ix = self.data, self._ix
+        ix = self._ix
+        sensor = self._sensordata.tolist()  # plain floats: ~10x cheaper arithmetic than numpy's
+        # Each sole's contact sensor: the net force F on the sole and the torque τ about the
+        # contacts' force-weighted centroid c (world axes). The moment about the floor origin
+        # is τ + c × F; its y component is τ_y + c_z F_x − c_x F_z, and the CoP
+        # p = Σ (x_i F_z,i − z_i F_x,i) / Σ F_z,i = −(τ + c × F)_y / F_z.
         total = moment = 0.0
-        if d.ncon:
-            contacts = d.contact
-            floor, sole = ix.floor_geom, ix.sole_geoms
-            efc = d.efc_force.tolist()  # plain floats: ~10x cheaper arithmetic than numpy's
-            for (g1, g2), frame, pos, dim, adr in zip(
-                    contacts.geom.tolist(), contacts.frame.tolist(), contacts.pos.tolist(),
-                    contacts.dim.tolist(), contacts.efc_address.tolist(), strict=True):
-                if adr < 0 or not ((g1 == floor and g2 in sole) or (g2 == floor and g1 in sole)):
-                    continue  # adr < 0: a contact within the margin but not (yet) a constraint
-                # Elliptic cone: efc_force holds the contact-frame force (normal, tangents);
-                # the frame's rows are the normal and tangent axes in world coordinates.
-                fn = efc[adr]
-                fx, fz = frame[0] * fn, frame[2] * fn
-                if dim > 1:
-                    t1, t2 = efc[adr + 1], efc[adr + 2]
-                    fx += frame[3] * t1 + frame[6] * t2
-                    fz += frame[5] * t1 + frame[8] * t2
-                if g1 != floor:
-                    fx, fz = -fx, -fz  # the force on the sole, whichever order
+        for adr in self._sole_net:
+            if sensor[adr]:  # contacts found
+                fx, fz = sensor[adr + 1], sensor[adr + 3]
                 total += fz
-                moment += pos[0] * fz - pos[2] * fx
+                moment += sensor[adr + 7] * fz - sensor[adr + 9] * fx - sensor[adr + 5]
         self._normal = total
         if total > CONTACT_FORCE:
             self._cop = moment / total - self._origin_x
@@ -586,7 +639,6 @@ class MujocoPlant(PlantEngine):
         self._tilt = math.acos(max(-1.0, min(1.0, r[8])))
         # Site (sensor) axes -> foot axes: f_foot = Rᵀ S f_site (S = world_R_site), in plain
         # floats (a 3x3 product in numpy costs more than these 45 multiplications).
-        sensor = self._sensordata.tolist()
         f, t = ix.force_adr, ix.torque_adr
         s = self._site_xmat.tolist()
         self._force = _site_to_foot(s, r, sensor[f], sensor[f + 1], sensor[f + 2])
@@ -630,22 +682,30 @@ class MujocoPlant(PlantEngine):
     def sample(self) -> PlantSample:
         """What the sensors report now (seeded noise on angles, rates and ZMP)."""
         cfg = self.config
-        theta1, theta2, dtheta1, dtheta2 = self.state()
+        aq, wq, av, wv = self._hinges
+        qpos, qvel = self._qpos, self._qvel
+        theta1, theta2 = qpos.item(aq), qpos.item(wq)
+        dtheta1, dtheta2 = qvel.item(av), qvel.item(wv)
         self._measure()
         p = self._cop
-        gauss = self._rng.gauss
-        sp, sv, sz = cfg.joint_position_std, cfg.joint_velocity_std, cfg.zmp_std
-        force, torque = self._force, self._torque
-        return PlantSample(
-            theta1=theta1 + (gauss(0.0, sp) if sp else 0.0),
-            theta2=theta2 + (gauss(0.0, sp) if sp else 0.0),
-            dtheta1=dtheta1 + (gauss(0.0, sv) if sv else 0.0),
-            dtheta2=dtheta2 + (gauss(0.0, sv) if sv else 0.0),
-            zmp=p + (gauss(0.0, sz) if sz else 0.0),
-            zmp_true=p,
-            at_support_edge=self.at_support_edge(p),
-            commanded=not self.timed_out(),
-            force=force,
-            torque=torque,
-            foot=self.foot_state(),
-        )
+        in_contact = self._normal > CONTACT_FORCE
+        if in_contact:  # at_support_edge, in line
+            x = p - self._foot_xpos.item(0) + self._origin_x
+            low, high = cfg.support_interval
+            edge = not low < x < high
+        else:
+            edge = True
+        foot = FootState(tilt=self._tilt, slip=self._slip, in_contact=in_contact,
+                         fallen=self.fallen)
+        if self._noisy:
+            gauss = self._rng.gauss
+            sp, sv, sz = cfg.joint_position_std, cfg.joint_velocity_std, cfg.zmp_std
+            theta1 += gauss(0.0, sp) if sp else 0.0
+            theta2 += gauss(0.0, sp) if sp else 0.0
+            dtheta1 += gauss(0.0, sv) if sv else 0.0
+            dtheta2 += gauss(0.0, sv) if sv else 0.0
+            zmp = p + (gauss(0.0, sz) if sz else 0.0)
+        else:
+            zmp = p
+        return PlantSample(theta1, theta2, dtheta1, dtheta2, zmp, p, edge,
+                           not self.timed_out(), self._force, self._torque, foot)
