@@ -540,3 +540,73 @@ def test_the_ft_sensor_reads_in_the_foot_axes_while_the_foot_is_tilted():
     assert np.array(s.force) == pytest.approx(R.T @ passed, abs=3.0)
     # A reading in world axes would differ by about |F| sin(8°) ~ 100 N in x.
     assert abs((R.T @ passed)[0] - passed[0]) > 50.0
+
+
+def _force_plate_cop(plant: MujocoPlant, soles: set[int]) -> tuple[float, float]:
+    """The CoP x and normal force from mjData's contacts one by one (mj_contactForce, not the
+    engine's sensors): p = Σ (x_i F_z,i − z_i F_x,i) / Σ F_z,i over the sole-floor contacts,
+    in the plant's frame (x from the initial sole origin)."""
+    model, data = plant.model, plant.data
+    floor = model.geom("floor").id
+    wrench = np.zeros(6)
+    total = moment = 0.0
+    for i in range(data.ncon):
+        c = data.contact[i]
+        if {c.geom1, c.geom2} & soles and floor in (c.geom1, c.geom2):
+            mujoco.mj_contactForce(model, data, i, wrench)
+            force = c.frame.reshape(3, 3).T @ wrench[:3]  # world axes, on geom2
+            fx, fz = (force[0], force[2]) if c.geom1 == floor else (-force[0], -force[2])
+            total += fz
+            moment += c.pos[0] * fz - c.pos[2] * fx
+    return moment / total - plant.origin[0], total
+
+
+def _split_sole(text: str) -> str:
+    """The generated model with its sole box cut into a heel and a toe half, both geoms of a
+    welded plate body named ``sole_plate``."""
+    start = text.index('      <geom name="sole"')
+    end = text.index("/>", start) + 2
+    half, centre_heel, centre_toe = 0.25 * (TOE - HEEL), HEEL + 0.25 * (TOE - HEEL), \
+        TOE - 0.25 * (TOE - HEEL)
+    boxes = "".join(
+        f'<geom name="{name}" type="box" pos="{x!r} 0 0.01" size="{half!r} 0.05 0.01" '
+        f'friction="1 0.005 0.0001" solref="{engine.SOLREF}" solimp="{engine.SOLIMP}"/>'
+        for name, x in (("heel_box", centre_heel), ("toe_box", centre_toe)))
+    return text[:start] + f'<body name="sole_plate">{boxes}</body>' + text[end:]
+
+
+@pytest.mark.parametrize("split", [False, True])
+def test_the_cop_is_the_force_plate_formula_over_every_sole_contact(split):
+    # Swinging back at 0.5 rad/s² needs ~50 N of traction (see the slippery-floor test), so
+    # the contact points' depth (z_i ~ −3e-5 m) enters the moment: the CoP of every step must
+    # be the per-contact formula to round-off, with one sole geom or two.
+    text = robot_mjcf(config())
+    plant = MujocoPlant(config(**{"mujoco.sole": "sole_plate"}), mjcf=_split_sole(text)) \
+        if split else MujocoPlant(config(), mjcf=text)
+    soles = {plant.model.geom(n).id for n in (("heel_box", "toe_box") if split else ("sole",))}
+    plant.command(-0.5, 0.0, plant.time)
+    traction = 0.0
+    for _ in range(200):
+        plant.step()
+        expected, normal = _force_plate_cop(plant, soles)
+        assert plant.cop() == pytest.approx(expected, abs=1e-12)
+        assert plant.sample().foot.in_contact == (normal > engine.CONTACT_FORCE)
+        traction = max(traction, abs(plant.sample().force[0]))
+    assert traction > 30.0 and not plant.fallen
+    assert plant.data.ncon >= (4 if split else 2)
+
+
+def test_a_foot_geom_that_is_not_the_sole_may_touch_the_floor():
+    # A second box on the foot (not the sole) resting on the floor beside the sole: it is
+    # the foot, not a fall, and its contact is not part of the CoP.
+    text = robot_mjcf(config())
+    start = text.index('      <geom name="sole"')
+    guard = (f'<geom name="guard" type="box" pos="{X_FOOT!r} 0.08 0.01" '
+             f'size="0.02 0.02 0.01" solref="{engine.SOLREF}" solimp="{engine.SOLIMP}"/>')
+    plant = MujocoPlant(config(), mjcf=text[:start] + guard + text[start:])
+    guard_id, sole_id = plant.model.geom("guard").id, plant.model.geom("sole").id
+    touching = {g for c in plant.data.contact for g in (c.geom1, c.geom2)}
+    assert guard_id in touching and sole_id in touching
+    s = plant.sample()
+    assert not s.foot.fallen and not plant.fallen
+    assert s.zmp_true == pytest.approx(_force_plate_cop(plant, {sole_id})[0], abs=1e-12)
