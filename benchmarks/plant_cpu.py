@@ -23,13 +23,14 @@ Two measurements:
 * **Tick time** (``--tick``): the node's timer callback in-process (no executor, no DDS
   peer), ``time.perf_counter`` around 20 000 calls, per engine: what the callback itself
   costs, apart from the executor and the middleware (caches hot: it runs alone).
-* **Executor thread** (``--spin``): the node spun by its SingleThreadedExecutor in this
-  process for ``--duration`` s, in closed loop with the controller (a separate process); CPU
-  of the executor's thread alone (getrusage RUSAGE_THREAD), per engine, and for the point
-  mass also with the command taken by its own callback (``callback``: one more executor
-  wake-up per command) instead of by the tick: what the node's Python costs, without the
-  middleware's threads; and of that, the CPU of the tick callback itself, of the engine's
-  ``advance_to`` (the physics steps) and of its ``sample`` (time.thread_time around each):
+* **Executor thread** (``--spin``): the node spun by its executor (its ``executor``
+  parameter: rclpy's EventsExecutor by default) in this process for ``--duration`` s, in
+  closed loop with the controller (a separate process); CPU of the executor's thread alone
+  (getrusage RUSAGE_THREAD), per engine, and for the point mass also with the command taken
+  by its own callback (``callback``: one more executor wake-up per command) instead of by
+  the tick: what the node's Python costs, without the middleware's threads; and of that,
+  the CPU of the tick callback itself, of the engine's ``advance_to`` (the physics steps)
+  and of its ``sample`` (time.thread_time around each):
   the tick with the caches the executor and DDS leave it, unlike ``--tick``.
 
 ``--variant NAME:PARAM=VALUE,...`` (repeatable) sets plant parameters per configuration
@@ -216,6 +217,7 @@ def spin_cpu(engine: str, rate: float, duration: float, callback: bool = False,
     import rclpy
     from rclpy.executors import SingleThreadedExecutor
 
+    from zmp_balance.nodes.common import make_executor
     from zmp_balance.nodes.plant_simulator import PlantSimulatorNode
 
     os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
@@ -251,7 +253,14 @@ def spin_cpu(engine: str, rate: float, duration: float, callback: bool = False,
     for timer in node.timers:
         if timer.callback == tick:
             timer.callback = counted_tick
-    executor = SingleThreadedExecutor(context=context)
+    kind = node.get_parameter("executor").value
+    if kind == "events":
+        from rclpy.experimental import EventsExecutor
+
+        executor = EventsExecutor(context=context)
+    else:
+        make_executor(kind)  # checks the name
+        executor = SingleThreadedExecutor(context=context)
     executor.add_node(node)
     env = loop.benchmark_environment(domain_id, Path.cwd())
     controller = NodeProcess("controller", ["--params-file", str(loop.CONFIG)], env,
@@ -277,7 +286,7 @@ def spin_cpu(engine: str, rate: float, duration: float, callback: bool = False,
         cpu = (usage1.ru_utime + usage1.ru_stime - usage0.ru_utime - usage0.ru_stime) / wall
         taken_by = "tick" if getattr(node, "_poll_commands", False) else "callback"
         ticks = max(1, spent["ticks"])
-        return {"engine": engine, "command": taken_by,
+        return {"engine": engine, "command": taken_by, "executor": kind,
                 "executor_thread_cpu_percent": 100 * cpu,
                 "steps_per_s": (node._plant.steps - steps0) / wall,
                 "commands_per_s": (node._plant.commands - commands0) / wall,
@@ -367,7 +376,8 @@ def markdown(results: dict) -> str:
                          f"{cell('other_threads_us_per_sample', '.0f')} | "
                          f"{results['summary'][name]['samples_per_s']:.0f} |")
     for r in results.get("spin", []):
-        lines.append(f"\nexecutor thread ({r['engine']}, command taken by the {r['command']}): "
+        lines.append(f"\nexecutor thread ({r['engine']}, {r.get('executor', 'single')} executor, "
+                     f"command taken by the {r['command']}): "
                      f"{r['executor_thread_cpu_percent']:.1f} % of a core, "
                      f"{r['executor_thread_cpu_us_per_step']:.0f} µs per physics step, "
                      f"{r['steps_per_s']:.0f} steps/s, {r['commands_per_s']:.0f} commands/s; "
