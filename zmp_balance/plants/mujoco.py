@@ -27,7 +27,9 @@ Sensors (each from the last physics step, i.e. at most h old):
 
 * ``zmp``: x of the centre of pressure of the sole-floor contact forces, as a force plate in
   the floor gives it, in the frame of the initial sole origin (``frame_id``: x forward, on the
-  floor): p = Σ (x_i F_z,i − z_i F_x,i) / Σ F_z,i.
+  floor): p = Σ (x_i F_z,i − z_i F_x,i) / Σ F_z,i, summed in C by one MuJoCo ``contact``
+  sensor per sole geom (floor against it, ``netforce``: net force F, torque τ about the
+  force-weighted centroid c of its contacts; p = −Σ (τ + c × F)_y / Σ F_z).
 * ``force``/``torque``: a 6-axis F/T sensor between ankle and foot (MuJoCo ``force``/``torque``
   sensors on site :data:`FT_SITE` of the ankle's child body at the ankle axis), reported in the
   FOOT's axes (x forward along the sole, z normal to it, up) at the ankle axis, which is on the
@@ -36,8 +38,10 @@ Sensors (each from the last physics step, i.e. at most h old):
   from the floor's by the foot's own weight and inertia (see docs/mujoco.md for the bound).
 * ``foot``: tilt = angle between the sole normal and the vertical; slip = horizontal distance of
   the sole origin from where it started; in_contact = sole normal force > :data:`CONTACT_FORCE`;
-  fallen = tilt > :data:`FALL_TILT` or a geom of another body touching the floor. Once fallen
-  the engine stops integrating (``step`` only advances time) and keeps reporting fallen.
+  fallen = tilt > :data:`FALL_TILT` or a geom of another body touching the floor (a ``contact``
+  sensor counts the floor's contacts; mjData's contacts are read only when the floor touches
+  more than the sole). Once fallen the engine stops integrating (``step`` only advances time)
+  and keeps reporting fallen.
 
 A numerical blow-up (MuJoCo's bad-qpos/qvel/qacc warnings, which otherwise reset the state
 silently, or a non-finite state) raises :class:`PlantDivergedError`; no NaN reaches a sample.
