@@ -55,6 +55,8 @@ def test_the_lateral_plane_has_its_own_parameters_and_its_support_interval_mirro
     ({**TWO, "lateral.joint_names": ["waist_pitch", "x"]},
      "parameter 'lateral.joint_names' = ['waist_pitch', 'x']: must differ from joint_names"),
     ({**TWO, "balance_mode": "mpc"}, "parameter 'balance_mode' = 'mpc': needs planes [sagittal]"),
+    ({**TWO, "command_interface": "velocity"},
+     "parameter 'command_interface' = 'velocity': needs planes [sagittal]"),
     ({**TWO, "lateral.weights.R_tilde": [1.0]},
      "parameter 'lateral.weights.R_tilde' = "),
 ])

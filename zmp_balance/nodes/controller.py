@@ -12,7 +12,11 @@ Publishes:
   ``joint_acceleration_command`` (std_msgs/Float64MultiArray, data = [θ̈1, θ̈2] in
   ``joint_names`` order, rad/s², reliable depth 1; with ``planes: [sagittal, lateral]``
   [θ̈1, θ̈2 of joint_names, θ̈1, θ̈2 of lateral.joint_names], docs/planes.md), like a
-  ros2_control forward command controller on acceleration interfaces;
+  ros2_control forward command controller on acceleration interfaces; with
+  ``command_interface`` velocity or position (one plane) instead ``joint_velocity_command``
+  [θ̇1, θ̇2] rad/s or ``joint_position_command`` [θ1, θ2] rad, the LQ acceleration integrated
+  into setpoints within ``velocity_limits`` and ``joint_position_limits``
+  (:mod:`zmp_balance.control.command_output`); the same layout.
   ``layout.dim[0].label`` is ``joints@<sec>.<nanosec>``,
   the header stamp of the joint_states sample the command was computed from (its age; the
   benchmarks' latency correlation; forward command controllers read only ``data``);
@@ -57,6 +61,7 @@ from rclpy.serialization import deserialize_message
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 
+from zmp_balance.control.command_output import CommandOutput
 from zmp_balance.control.design import LqDesign, LqDesignError, two_mass_servo_design
 from zmp_balance.control.law import ServoController
 from zmp_balance.control.mpc import MpcCounters, SupportMpc, support_mpc_for
@@ -84,7 +89,8 @@ __all__ = ["ControllerNode", "design_for", "main", "point_stamped_x", "point_sta
            "wrench_stamped_fields"]
 
 READ_ONLY = ("joint_names", "control_rate_hz", "loop_mode", "diagnostics_rate_hz",
-             "zmp_source", "wrench.topics", "planes", "lateral.joint_names")
+             "zmp_source", "wrench.topics", "joint_position_limits", "planes",
+             "lateral.joint_names")
 """Fixed after start: they shape the node's timers and name lookup."""
 
 REDESIGN = ("robot.", "weights.", "design", "allow_l2_zero", "lateral.robot.",
@@ -239,6 +245,7 @@ class ControllerNode(Node):
         self._mpc_build_error = ""
         self._mpc_max_solve = math.nan
         self._fallbacks_seen = 0
+        self._output = CommandOutput(config)
         self._stats = LoopStats()
         self._throttle = Throttle(WARN_PERIOD)
         self._pending: tuple[dict[str, Any], ControllerConfig, LqDesign | None,
@@ -254,7 +261,7 @@ class ControllerNode(Node):
         self._cmd_dim = self._cmd.layout.dim[0]  # label: stamp of the joint state used
         self._cmd.data = [0.0] * joints
         self._cmd_data = self._cmd.data  # array('d'): written in place each tick
-        self._cmd_pub = self.create_publisher(Float64MultiArray, "joint_acceleration_command",
+        self._cmd_pub = self.create_publisher(Float64MultiArray, self._output.topic,
                                               COMMAND_QOS)
         self._diag_pub = self.create_publisher(DiagnosticArray, "diagnostics", RELIABLE_QOS)
         self.create_subscription(JointState, "joint_states", self._on_joint_state,
@@ -294,8 +301,9 @@ class ControllerNode(Node):
             lateral_text = f", lateral K = {_format_gain(lateral_design)}"
         self.get_logger().info(
             f"{law} ({config.design}, {config.control_rate_hz:g} Hz, loop_mode "
-            f"{config.loop_mode}) K = {_format_gain(design)}{lateral_text}; waiting for "
-            f"joint_states {joint_names} and {zmp_input}")
+            f"{config.loop_mode}) K = {_format_gain(design)}{lateral_text}; command_interface "
+            f"{config.command_interface} on {self._output.topic}; waiting for joint_states "
+            f"{joint_names} and {zmp_input}")
 
     # -- inputs ----------------------------------------------------------------------------
 
@@ -417,6 +425,8 @@ class ControllerNode(Node):
         start = self._now()
         command = self._planes.tick(start)
         if command is not None:
+            if self._output.integrator is not None:
+                command = self._output.output(command, self._sup, start)
             data = self._cmd_data
             if self._lateral is None:
                 data[0], data[1] = command
@@ -459,6 +469,7 @@ class ControllerNode(Node):
         self._pending = None
         self._values, self._config = merged, config
         self._planes.configure(config)
+        self._output.configure(config)
         names = [p.name for p in parameters]
         if lateral_design is not None and self._lateral_servo is not None:
             self._lateral_servo.set_gain(lateral_design.K)
@@ -585,6 +596,9 @@ class ControllerNode(Node):
                                   f"{self._mpc_counters.fallbacks - self._fallbacks_seen} "
                                   f"period(s) of this window "
                                   f"(latest: {self._mpc_counters.last_fallback})")
+            elif self._output.clipped:
+                level, message = (DiagnosticStatus.WARN, "setpoint clipped at velocity_limits "
+                                                         "or joint_position_limits")
         elif mode is Mode.RESUMING:
             level, message = DiagnosticStatus.WARN, "inputs back: blending into the LQ command"
         elif mode is Mode.SAFE and not sup.in_contact:
@@ -633,6 +647,8 @@ class ControllerNode(Node):
             "references_clamped": str(counters.reference_clamped),
             **self._mpc_diagnostics(),
             "zmp_source": self._config.zmp_source,
+            "command_interface": self._output.interface,
+            **self._output.diagnostics(),
         }
         if self._lateral is not None and self._lateral_design is not None:
             values["planes"] = ",".join(self._config.planes)
