@@ -58,3 +58,17 @@ def test_the_coupling_costs_little_for_small_steps_and_much_for_large_ones():
     assert large.max_difference[1] > 0.01  # the lateral ZMP 1 cm off the decoupled one
     for cost in (small, large):  # both still settle on the reference
         assert all(m.settling_time is not None for m in cost.coupled)
+
+
+def test_mujoco_rigid_bodies_shrunk_to_points_are_the_point_mass_3d_robot():
+    pytest.importorskip("mujoco")
+    from zmp_balance.analysis.planes import rigid_body_run
+
+    # An independent model of the same chain (MuJoCo's joints listed roll then pitch, its
+    # own dynamics and F/T sensor): with tiny spheres it is the point-mass 3-D robot, up to
+    # MuJoCo's semi-implicit Euler (60 µm over 5 s at 1 kHz).
+    rigid = rigid_body_run(BOTH, (0.1, 0.03), 5.0, radii=(1e-3, 1e-3))
+    points = coupled_run(BOTH, (0.1, 0.03), 5.0)
+    assert np.max(np.abs(rigid.x - points.x)) < 2e-4
+    assert np.max(np.abs(rigid.y - points.y)) < 2e-4
+    assert np.max(np.abs(rigid.y - decoupled_run(BOTH, (0.1, 0.03), 5.0).y)) > 0.01

@@ -34,7 +34,8 @@ from zmp_balance.control.law import ServoController
 from zmp_balance.control.model import nonlinear_zmp
 from zmp_balance.params import LATERAL_ZMP_SIGN, ControllerConfig, RobotParameters
 
-__all__ = ["CouplingCost", "coupled_run", "coupled_zmp", "coupling_cost", "decoupled_run"]
+__all__ = ["CouplingCost", "coupled_run", "coupled_zmp", "coupling_cost", "decoupled_run",
+           "rigid_body_cost", "rigid_body_mjcf", "rigid_body_run"]
 
 _FD = 1e-4
 """Time step [s] of the central difference that gives the masses' accelerations."""
@@ -156,35 +157,149 @@ class CouplingCost:
     max_difference: tuple[float, float]
 
 
-def coupling_cost(config: ControllerConfig, step: tuple[float, float] = (0.1, 0.03),
-                  duration: float = 5.0) -> CouplingCost:
-    """Both runs of a step to ``step`` (both non-zero) and their metrics."""
-    runs = [decoupled_run(config, step, duration), coupled_run(config, step, duration)]
+def _cost(step: tuple[float, float], decoupled: Run, coupled: Run) -> CouplingCost:
     metrics = []
-    for run in runs:
+    for run in (decoupled, coupled):
         z = np.zeros((run.t.size, 2))
         metrics.append(tuple(step_metrics(run.t, p, z, z, s)
                              for p, s in ((run.x, step[0]), (run.y, step[1]))))
-    d, c = runs
+    d, c = decoupled, coupled
     return CouplingCost(step, metrics[0], metrics[1],  # type: ignore[arg-type]
                         (float(np.max(np.abs(c.x - d.x))), float(np.max(np.abs(c.y - d.y)))))
 
 
+def coupling_cost(config: ControllerConfig, step: tuple[float, float] = (0.1, 0.03),
+                  duration: float = 5.0) -> CouplingCost:
+    """Both runs of a step to ``step`` (both non-zero) and their metrics."""
+    return _cost(step, decoupled_run(config, step, duration),
+                 coupled_run(config, step, duration))
+
+
 def main() -> None:
     """Print the coupling cost of the default robot (both planes the paper's) for a few
-    steps of the reference (docs/planes.md)."""
+    steps of the reference (docs/planes.md): point masses, then MuJoCo rigid bodies."""
     config = ControllerConfig.from_parameters({"planes": ["sagittal", "lateral"]})
+    steps = ((0.02, 0.03), (0.05, 0.03), (0.1, 0.03), (0.15, 0.04))
+    print("Point masses, 3-D chain (coupled) against the decoupled planes:")
+    _table([coupling_cost(config, step) for step in steps])
+    print("\nMuJoCo rigid bodies (spheres r = 0.1, 0.15 m), both planes at once (coupled) "
+          "against one plane at a time:")
+    _table([rigid_body_cost(config, step) for step in steps])
+
+
+def rigid_body_mjcf(robot: RobotParameters, radii: tuple[float, float], timestep: float) -> str:
+    """MJCF of the 3-D two-link robot in MuJoCo: the foot welded to the floor, a 2-DOF ankle
+    (roll about +x next to the foot, then pitch about +y: joints listed in that order apply in
+    that order, R1 = R_x(φ1) R_y(θ1)) and a 2-DOF waist at m1 (R2 = R1 R_x(φ2) R_y(θ2)); m1
+    and m2 solid spheres of ``radii`` at the link tips (I = 2/5 m r²), no armature; an F/T
+    sensor on the lower link at the ankle."""
+    i1, i2 = (0.4 * m * r * r for m, r in zip((robot.m1, robot.m2), radii, strict=True))
+    return f"""<mujoco model="zmp_balance_two_link_3d">
+  <option timestep="{timestep!r}" gravity="0 0 {-robot.g!r}"/>
+  <worldbody>
+    <body name="lower_link" pos="0 0 0">
+      <joint name="ankle_roll" type="hinge" axis="1 0 0"/>
+      <joint name="ankle_pitch" type="hinge" axis="0 1 0"/>
+      <site name="ankle_ft" pos="0 0 0"/>
+      <inertial pos="0 0 {robot.l1!r}" mass="{robot.m1!r}"
+                diaginertia="{i1!r} {i1!r} {i1!r}"/>
+      <body name="upper_link" pos="0 0 {robot.l1!r}">
+        <joint name="waist_roll" type="hinge" axis="1 0 0"/>
+        <joint name="waist_pitch" type="hinge" axis="0 1 0"/>
+        <inertial pos="0 0 {robot.l2!r}" mass="{robot.m2!r}"
+                  diaginertia="{i2!r} {i2!r} {i2!r}"/>
+      </body>
+    </body>
+  </worldbody>
+  <sensor>
+    <force name="f" site="ankle_ft"/>
+    <torque name="t" site="ankle_ft"/>
+  </sensor>
+</mujoco>
+"""
+
+
+def rigid_body_run(config: ControllerConfig, step: tuple[float, float] = (0.1, 0.03),
+                   duration: float = 5.0, radii: tuple[float, float] = (0.1, 0.15),
+                   rate_hz: float = 500.0, physics_rate_hz: float = 1000.0) -> Run:
+    """The planar servos of ``config`` on the MuJoCo rigid-body 3-D robot
+    (:func:`rigid_body_mjcf`, the sagittal robot parameters, ``radii`` as the MuJoCo engine's
+    spheres), the joint accelerations imposed by computed torque (``mj_inverse``), the ZMP
+    from the ankle F/T sensor (x = −τ_y / f_z, y = τ_x / f_z, world axes)."""
+    import mujoco
+
+    lateral = config.lateral
+    if lateral is None:
+        raise ValueError("needs planes [sagittal, lateral]")
+    model = mujoco.MjModel.from_xml_string(rigid_body_mjcf(config.robot, radii,
+                                                           1.0 / physics_rate_hz))
+    data = mujoco.MjData(model)
+    # qpos order: ankle_roll, ankle_pitch, waist_roll, waist_pitch; q here: θ1, θ2, φ1, φ2.
+    order = [1, 3, 0, 2]
+    laws = [ServoController(two_mass_servo_design(c.robot, c.weights, rate_hz).K,
+                            c.acceleration_limits) for c in (config, lateral)]
+    h = 1.0 / physics_rate_hz
+    every = round(physics_rate_hz / rate_hz)
+    steps = round(duration * physics_rate_hz)
+    site = model.site("ankle_ft").id
+    out_t, out_x, out_y, out_q = (np.empty(steps + 1), np.empty(steps + 1),
+                                  np.empty(steps + 1), np.empty((steps + 1, 4)))
+    u = np.zeros(4)
+    references = (step[0], LATERAL_ZMP_SIGN * step[1])
+
+    def apply(a: np.ndarray) -> tuple[float, float]:
+        """Torques that give accelerations ``a`` (q order) now; the ZMP they give."""
+        data.qacc[order] = a
+        mujoco.mj_inverse(model, data)
+        data.qfrc_applied[:] = data.qfrc_inverse
+        mujoco.mj_forward(model, data)
+        rot = data.site_xmat[site].reshape(3, 3)
+        force = rot @ data.sensordata[0:3]
+        torque = rot @ data.sensordata[3:6]
+        # The sensor gives the child's (lower link's) force on the parent: the ground on the
+        # robot is minus it.
+        fz = -force[2]
+        return float(torque[1] / fz), float(-torque[0] / fz)
+
+    x = y = 0.0
+    for k in range(steps + 1):
+        q, dq = data.qpos[order].copy(), data.qvel[order].copy()
+        if k % every == 0:
+            for i, (law, p, r) in enumerate(zip(laws, (x, LATERAL_ZMP_SIGN * y), references,
+                                                strict=True)):
+                o = law.step(q[2 * i], q[2 * i + 1], dq[2 * i], dq[2 * i + 1], p, r,
+                             every * h if k else 0.0)
+                u[2 * i], u[2 * i + 1] = o.u1, o.u2
+        x, y = apply(u)
+        out_t[k], out_x[k], out_y[k], out_q[k] = k * h, x, y, q
+        mujoco.mj_step(model, data)
+    return Run(out_t, out_x, out_y, out_q)
+
+
+def rigid_body_cost(config: ControllerConfig, step: tuple[float, float] = (0.1, 0.03),
+                    duration: float = 5.0, radii: tuple[float, float] = (0.1, 0.15)
+                    ) -> CouplingCost:
+    """The MuJoCo rigid-body robot stepping both planes at once against one plane at a time
+    (x from the step (x, 0), y from (0, y): with the other plane still, the 3-D robot is the
+    planar one)."""
+    alone_x = rigid_body_run(config, (step[0], 0.0), duration, radii)
+    alone_y = rigid_body_run(config, (0.0, step[1]), duration, radii)
+    both = rigid_body_run(config, step, duration, radii)
+    return _cost(step, Run(alone_x.t, alone_x.x, alone_y.y, alone_x.q), both)
+
+
+def _table(costs: Sequence[CouplingCost]) -> None:
     print("| step (x, y) [m] | axis | rise dec / coupled [s] | settling dec / coupled [s] | "
           "undershoot dec / coupled [mm] | max ZMP difference [mm] |")
     print("| --- | --- | --- | --- | --- | --- |")
-    for step in ((0.02, 0.03), (0.05, 0.03), (0.1, 0.03), (0.15, 0.04)):
-        cost = coupling_cost(config, step)
+
+    def settle(m: StepMetrics) -> str:
+        return "not settled" if m.settling_time is None else f"{m.settling_time:.3f}"
+
+    for cost in costs:
+        step = cost.step
         for i, axis in enumerate("xy"):
             d, c = cost.decoupled[i], cost.coupled[i]
-
-            def settle(m: StepMetrics) -> str:
-                return "not settled" if m.settling_time is None else f"{m.settling_time:.3f}"
-
             print(f"| ({step[0]:g}, {step[1]:g}) | {axis} | {d.rise_time:.3f} / "
                   f"{c.rise_time:.3f} | {settle(d)} / {settle(c)} | {1e3 * d.undershoot:.2f} / "
                   f"{1e3 * c.undershoot:.2f} | {1e3 * cost.max_difference[i]:.3f} |")
