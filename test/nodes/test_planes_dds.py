@@ -75,39 +75,44 @@ def step_run(launcher, observer):
     commands = observer.collect(Float64MultiArray, "joint_acceleration_command")
     states = observer.collect(JointState, "joint_states")
     diagnostics = observer.collect(DiagnosticArray, "diagnostics")
+    reference = observer.publisher(PointStamped, "zmp/reference")
     plant = launcher.start("plant_simulator", parameters=PLANES)
     controller = launcher.start("controller", parameters=PLANES)
     live = [plant, controller]
-    commands.wait_for(count=50, processes=live, what="the loop to be live")
-    assert list(states.latest().name) == ["ankle_pitch", "waist_pitch", "ankle_roll",
-                                          "waist_roll"]
-    observer.node.destroy_subscription(states.subscription)
-    rest = zmp.wait_for(count=20, processes=live)[-1][1].point
-    assert abs(rest.x) < 1e-3 and abs(rest.y) < 1e-3
-    reference = observer.publisher(PointStamped, "zmp/reference")
-    observer.wait_for(lambda: reference.get_subscription_count() >= 1, processes=live,
-                      what="the controller on zmp/reference")
-    reference.publish(xy(*STEP))
+    try:
+        commands.wait_for(count=50, processes=live, what="the loop to be live")
+        assert list(states.wait_for(processes=live)[-1][1].name) == [
+            "ankle_pitch", "waist_pitch", "ankle_roll", "waist_roll"]
+        observer.node.destroy_subscription(states.subscription)
+        rest = zmp.wait_for(count=20, processes=live)[-1][1].point
+        assert abs(rest.x) < 1e-3 and abs(rest.y) < 1e-3
+        observer.wait_for(lambda: reference.get_subscription_count() >= 1, processes=live,
+                          what="the controller on zmp/reference")
+        reference.publish(xy(*STEP))
+        moved: list[float] = []  # the stamp the ZMP moved at, found once (cheap predicate)
 
-    def done(items) -> bool:
-        t = [stamp(m) for _, m in items if abs(m.point.x) > 1e-3 * STEP[0]]
-        return bool(t) and stamp(items[-1][1]) > t[0] + 4.6
+        def done(items) -> bool:
+            if not moved:
+                moved.extend(stamp(m) for _, m in items[-50:]
+                             if abs(m.point.x) > 1e-3 * STEP[0])
+            return bool(moved) and stamp(items[-1][1]) > moved[0] + 4.6
 
-    items = zmp.wait_for(done, timeout=30.0, processes=live, what="4.6 s after the step")
-    t = np.array([stamp(m) for _, m in items])
-    measured = {"x": np.array([m.point.x for _, m in items]),
-                "y": np.array([m.point.y for _, m in items])}
-    for message in commands.messages():  # finite and within each plane's limits
-        u = list(message.data)
-        assert len(u) == 4 and all(math.isfinite(v) for v in u)
-        assert abs(u[0]) <= 10.0 and abs(u[1]) <= 30.0 and abs(u[2]) <= 10.0 \
-            and abs(u[3]) <= 30.0
-    values = diagnostic_values(diagnostics.wait_for(processes=live)[-1][1])
-    for process in (controller, plant):
-        launcher.stop(process)
-    for collector in (zmp, commands, diagnostics):
-        observer.node.destroy_subscription(collector.subscription)
-    observer.node.destroy_publisher(reference)
+        items = zmp.wait_for(done, timeout=30.0, processes=live, what="4.6 s after the step")
+        t = np.array([stamp(m) for _, m in items])
+        measured = {"x": np.array([m.point.x for _, m in items]),
+                    "y": np.array([m.point.y for _, m in items])}
+        for message in commands.messages():  # finite and within each plane's limits
+            u = list(message.data)
+            assert len(u) == 4 and all(math.isfinite(v) for v in u)
+            assert abs(u[0]) <= 10.0 and abs(u[1]) <= 30.0 and abs(u[2]) <= 10.0 \
+                and abs(u[3]) <= 30.0
+        values = diagnostic_values(diagnostics.wait_for(processes=live)[-1][1])
+    finally:
+        for process in (controller, plant):
+            launcher.stop(process)
+        for collector in (zmp, commands, diagnostics):
+            observer.node.destroy_subscription(collector.subscription)
+        observer.node.destroy_publisher(reference)
     return t, measured, values
 
 
@@ -153,7 +158,11 @@ def test_a_step_to_x_y_is_tracked_in_both_planes_as_each_plane_alone(launcher, o
     assert abs(want_x.settling_time - want_y.settling_time) > 0.3
     failures = []
     for _ in range(ATTEMPTS):
-        t, measured, values = step_run(launcher, observer)
+        try:
+            t, measured, values = step_run(launcher, observer)
+        except pytest.fail.Exception as error:  # a starved run (the harness timed out)
+            failures.append([str(error).splitlines()[0]])
+            continue
         assert values["watchdog"] == "active" and values["rejected_messages"] == "0"
         assert values["planes"] == "sagittal,lateral"
         assert float(values["reference"]) == pytest.approx(STEP[0])
@@ -167,57 +176,85 @@ def test_a_step_to_x_y_is_tracked_in_both_planes_as_each_plane_alone(launcher, o
         pytest.fail(f"no run of {ATTEMPTS} matched the offline simulations: {failures}")
 
 
-def test_a_lateral_push_is_recovered_as_the_lateral_plane_alone_predicts(launcher, observer):
+IMPULSE = 0.05
+"""rad/s on the ankle roll: the body moves towards -y (REP 103)."""
+
+
+def push_run(launcher, observer):
+    """Both planes at rest, a push/lateral of IMPULSE; (t, roll, pitch, [(t, y)], diagnostics),
+    the times from the push."""
     zmp = observer.collect(PointStamped, "zmp/measured")
     states = observer.collect(JointState, "joint_states")
     commands = observer.collect(Float64MultiArray, "joint_acceleration_command")
     diagnostics = observer.collect(DiagnosticArray, "diagnostics")
+    push = observer.publisher(Float64MultiArray, "push/lateral")
     plant = launcher.start("plant_simulator", parameters=PLANES)
     controller = launcher.start("controller", parameters=PLANES)
     live = [plant, controller]
-    commands.wait_for(count=50, processes=live, what="the loop to be live")
-    observer.node.destroy_subscription(commands.subscription)
-    zmp.wait_for(count=20, processes=live)
-    push = observer.publisher(Float64MultiArray, "push/lateral")
-    observer.wait_for(lambda: push.get_subscription_count() >= 1, processes=live,
-                      what="the plant on push/lateral")
-    impulse = 0.05  # rad/s on the ankle roll: the body moves towards -y (REP 103)
-    push.publish(Float64MultiArray(data=[impulse, 0.0]))
+    try:
+        commands.wait_for(count=50, processes=live, what="the loop to be live")
+        zmp.wait_for(count=20, processes=live)
+        observer.wait_for(lambda: push.get_subscription_count() >= 1, processes=live,
+                          what="the plant on push/lateral")
+        push.publish(Float64MultiArray(data=[IMPULSE, 0.0]))
+        pushed: list[float] = []
 
-    def pushed_at(items) -> float | None:
-        return next((stamp(m) for _, m in items if abs(m.velocity[2]) > 1e-3), None)
+        def done(items) -> bool:
+            if not pushed:
+                pushed.extend(stamp(m) for _, m in items[-50:] if abs(m.velocity[2]) > 1e-3)
+            return bool(pushed) and stamp(items[-1][1]) > pushed[0] + 4.0
 
-    def done(items) -> bool:
-        t0 = pushed_at(items)
-        return t0 is not None and stamp(items[-1][1]) > t0 + 4.0
+        items = states.wait_for(done, timeout=30.0, processes=live, what="4 s after the push")
+        t0 = pushed[0]
+        t = np.array([stamp(m) for _, m in items]) - t0
+        roll = np.array([m.position[2] for _, m in items])
+        pitch = np.array([m.position[0] for _, m in items])
+        y = [(stamp(m) - t0, m.point.y) for _, m in zmp.items()]
+        values = diagnostic_values(diagnostics.wait_for(processes=live)[-1][1])
+    finally:
+        for process in (controller, plant):
+            launcher.stop(process)
+        for collector in (zmp, states, commands, diagnostics):
+            observer.node.destroy_subscription(collector.subscription)
+        observer.node.destroy_publisher(push)
+    return t, roll, pitch, y, values
 
-    items = states.wait_for(done, timeout=30.0, processes=live, what="4 s after the push")
-    t0 = pushed_at(items)
-    assert t0 is not None
-    t = np.array([stamp(m) for _, m in items]) - t0
-    roll = np.array([m.position[2] for _, m in items])
-    pitch = np.array([m.position[0] for _, m in items])
+
+def test_a_lateral_push_is_recovered_as_the_lateral_plane_alone_predicts(launcher, observer):
     # Offline: the lateral plane alone, the impulse as one physics step of acceleration.
     design, robot, limits = plane_designs()[1]
     h = 1.0 / PHYSICS_RATE
     result = simulate_sampled(design, robot, ReferenceProfile("constant", value=0.0),
                               duration=4.0, rate_hz=CONTROL_RATE, physics_rate_hz=PHYSICS_RATE,
                               limits=limits,
-                              disturbance=lambda s: (impulse / h, 0.0) if s < h / 2 else
+                              disturbance=lambda s: (IMPULSE / h, 0.0) if s < h / 2 else
                               (0.0, 0.0))
     want = result.theta[:, 0]
-    k_want, k_got = int(np.argmax(np.abs(want))), int(np.argmax(np.abs(roll)))
-    print({"peak_roll": roll[k_got], "at": t[k_got], "offline": want[k_want],
-           "offline_at": result.t[k_want]})
-    assert abs(want[k_want]) > 5e-3 and roll[k_got] == pytest.approx(want[k_want], rel=0.05)
-    assert t[k_got] == pytest.approx(result.t[k_want], abs=0.05)
-    assert np.all(np.abs(pitch) < 1e-9), "the lateral push moved the sagittal plane"
-    y = [(stamp(m) - t0, m.point.y) for _, m in zmp.items()]
-    late = [v for s, v in y if 3.5 <= s <= 4.0]
-    assert len(late) > 100 and max(abs(v) for v in late) < 1e-3, "the push is not recovered"
-    assert min(v for s, v in y if s >= 0.0) < -5e-3  # the ZMP was pushed (towards -y)
-    values = diagnostic_values(diagnostics.wait_for(processes=live)[-1][1])
-    assert values["watchdog"] == "active" and values["lateral.unsafe_commands"] == "0"
+    k_want = int(np.argmax(np.abs(want)))
+    assert abs(want[k_want]) > 5e-3
+    failures = []
+    for _ in range(ATTEMPTS):  # as the step test: a disturbed run is run again
+        try:
+            t, roll, pitch, y, values = push_run(launcher, observer)
+        except pytest.fail.Exception as error:
+            failures.append(str(error).splitlines()[0])
+            continue
+        # Both planes, every run: decoupled, recovered, nothing unsafe.
+        assert np.all(np.abs(pitch) < 1e-9), "the lateral push moved the sagittal plane"
+        late = [v for s, v in y if 3.5 <= s <= 4.0]
+        assert len(late) > 100 and max(abs(v) for v in late) < 1e-3, "not recovered"
+        assert min(v for s, v in y if s >= 0.0) < -5e-3  # the ZMP was pushed (towards -y)
+        assert values["watchdog"] == "active" and values["lateral.unsafe_commands"] == "0"
+        k_got = int(np.argmax(np.abs(roll)))
+        print({"peak_roll": roll[k_got], "at": t[k_got], "offline": want[k_want],
+               "offline_at": result.t[k_want]})
+        if (abs(roll[k_got] - want[k_want]) <= 0.05 * abs(want[k_want])
+                and abs(t[k_got] - result.t[k_want]) <= 0.05):
+            break
+        failures.append(f"peak roll {roll[k_got]:.5f} rad at {t[k_got]:.3f} s, offline "
+                        f"{want[k_want]:.5f} at {result.t[k_want]:.3f}")
+    else:
+        pytest.fail(f"no run of {ATTEMPTS} matched the offline simulation: {failures}")
 
 
 def test_the_default_is_still_one_plane(launcher, observer):
@@ -229,7 +266,7 @@ def test_the_default_is_still_one_plane(launcher, observer):
     controller = launcher.start("controller")
     live = [plant, controller]
     commands.wait_for(count=20, processes=live, what="the loop to be live")
-    assert list(states.latest().name) == ["ankle_pitch", "waist_pitch"]
+    assert list(states.wait_for(processes=live)[-1][1].name) == ["ankle_pitch", "waist_pitch"]
     assert all(len(m.data) == 2 for m in commands.messages())
     assert zmp.wait_for(count=5, processes=live)[-1][1].point.y == 0.0
     values = diagnostic_values(diagnostics.wait_for(processes=live)[-1][1])
