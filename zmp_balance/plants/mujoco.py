@@ -125,10 +125,14 @@ def _f(x: float) -> str:
     return repr(float(x))
 
 
-def robot_mjcf(config: PlantConfig, *, mass_distribution: str = "spheres") -> str:
+def robot_mjcf(config: PlantConfig, *, mass_distribution: str = "spheres",
+               lateral: PlantConfig | None = None) -> str:
     """The generated MJCF of ``config`` (see the module doc): ``mass_distribution`` is
     "spheres" (m1, m2 at the link tips as solid spheres) or "rods" (each spread uniformly
-    along its link)."""
+    along its link). ``lateral`` (planes [sagittal, lateral], plants/mujoco_planes.py): a
+    roll hinge about +x (``lateral.joint_names``, its limits, the pitch hinge's armature) is
+    listed before each pitch hinge, and the sole spans ``lateral.support_interval`` in y
+    (stored as the mirrored p = −y interval) instead of ±FOOT_HALF_WIDTH."""
     if mass_distribution not in ("spheres", "rods"):
         raise ValueError(f"mass_distribution = {mass_distribution!r}: must be spheres or rods")
     r = config.robot
@@ -136,7 +140,16 @@ def robot_mjcf(config: PlantConfig, *, mass_distribution: str = "spheres") -> st
     friction = config.mujoco.friction
     lo1, hi1, lo2, hi2 = config.joint_position_limits
     ankle, waist = config.joint_names
-    half = FOOT_HALF_WIDTH
+    half, fy = FOOT_HALF_WIDTH, 0.0
+    roll1 = roll2 = ""
+    if lateral is not None:
+        y_low, y_high = -lateral.support_interval[1], -lateral.support_interval[0]
+        half, fy = 0.5 * (y_high - y_low), 0.5 * (y_low + y_high)
+        rlo1, rhi1, rlo2, rhi2 = lateral.joint_position_limits
+        roll1 = (f'<joint name="{lateral.joint_names[0]}" type="hinge" axis="1 0 0" '
+                 f'range="{_f(rlo1)} {_f(rhi1)}" armature="{_f(ARMATURE[0])}"/>\n        ')
+        roll2 = (f'<joint name="{lateral.joint_names[1]}" type="hinge" axis="1 0 0" '
+                 f'range="{_f(rlo2)} {_f(rhi2)}" armature="{_f(ARMATURE[1])}"/>\n          ')
     fx, fz = 0.5 * (low + high), 0.5 * FOOT_HEIGHT
     flen = high - low
     ifx = FOOT_MASS / 12.0 * (4 * half * half + FOOT_HEIGHT**2)
@@ -172,13 +185,13 @@ def robot_mjcf(config: PlantConfig, *, mass_distribution: str = "spheres") -> st
           rgba="0.8 0.8 0.8 1"/>
     <body name="foot" pos="0 0 0">
       <freejoint name="foot_free"/>
-      <inertial pos="{_f(fx)} 0 {_f(fz)}" mass="{_f(FOOT_MASS)}"
+      <inertial pos="{_f(fx)} {_f(fy)} {_f(fz)}" mass="{_f(FOOT_MASS)}"
                 diaginertia="{_f(ifx)} {_f(ify)} {_f(ifz)}"/>
-      <geom name="sole" type="box" pos="{_f(fx)} 0 {_f(fz)}" size="{_f(0.5 * flen)} {_f(half)}
-            {_f(fz)}" friction="{_f(friction)} 0.005 0.0001" solref="{SOLREF}"
-            solimp="{SOLIMP}" rgba="0.3 0.3 0.3 1"/>
+      <geom name="sole" type="box" pos="{_f(fx)} {_f(fy)} {_f(fz)}"
+            size="{_f(0.5 * flen)} {_f(half)} {_f(fz)}" friction="{_f(friction)} 0.005 0.0001"
+            solref="{SOLREF}" solimp="{SOLIMP}" rgba="0.3 0.3 0.3 1"/>
       <body name="lower_link" pos="0 0 0">
-        <joint name="{ankle}" type="hinge" axis="0 1 0" range="{_f(lo1)} {_f(hi1)}"
+        {roll1}<joint name="{ankle}" type="hinge" axis="0 1 0" range="{_f(lo1)} {_f(hi1)}"
                armature="{_f(ARMATURE[0])}"/>
         <site name="{FT_SITE}" pos="0 0 0" size="0.01"/>
         <inertial pos="0 0 {_f(c1)}" mass="{_f(r.m1)}"
@@ -186,7 +199,7 @@ def robot_mjcf(config: PlantConfig, *, mass_distribution: str = "spheres") -> st
         <geom name="lower_link_geom" type="capsule" size="0.03"
               fromto="0 0 {_f(g1_bottom)} 0 0 {_f(r.l1)}"/>
         <body name="upper_link" pos="0 0 {_f(r.l1)}">
-          <joint name="{waist}" type="hinge" axis="0 1 0" range="{_f(lo2)} {_f(hi2)}"
+          {roll2}<joint name="{waist}" type="hinge" axis="0 1 0" range="{_f(lo2)} {_f(hi2)}"
                  armature="{_f(ARMATURE[1])}"/>
           <inertial pos="0 0 {_f(c2)}" mass="{_f(r.m2)}"
                     diaginertia="{_f(inertia2[0])} {_f(inertia2[1])} {_f(inertia2[2])}"/>
