@@ -1053,13 +1053,20 @@ class PlantConfig:
         config = cls._plane_from(v)
         if LATERAL not in planes:
             return config
-        if (config.engine != "point_mass" or config.tipping
-                or config.command_interface != "acceleration"):
+        if config.tipping or config.command_interface != "acceleration" or (
+                config.engine == "mujoco" and config.mujoco.model_file):
             raise ParameterError("planes", list(planes),
-                                 "[sagittal, lateral] needs engine point_mass without "
-                                 "point_mass.tipping, command_interface acceleration, so far "
-                                 "(docs/planes.md)")
+                                 "[sagittal, lateral] needs command_interface acceleration, "
+                                 "engine point_mass without point_mass.tipping or engine "
+                                 "mujoco without mujoco.model_file, so far (docs/planes.md)")
         lateral = _lateral(cls._plane_from, v)
+        if config.engine == "mujoco":  # one 3-D robot: one set of bodies for both planes
+            for name in ("m1", "m2", "l1", "l2"):
+                if getattr(lateral.robot, name) != getattr(config.robot, name):
+                    raise ParameterError(f"lateral.robot.{name}", getattr(lateral.robot, name),
+                                         f"must equal robot.{name} "
+                                         f"({getattr(config.robot, name)!r}) with engine mujoco "
+                                         "(one robot, docs/mujoco.md)")
         # Its own noise stream (the same seed would repeat the sagittal plane's noise).
         lateral = replace(lateral, support_interval=_mirrored(lateral.support_interval),
                           noise_seed=lateral.noise_seed + 1)

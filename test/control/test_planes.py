@@ -67,8 +67,13 @@ def test_bad_lateral_parameters_are_named(values, message):
 
 
 def test_the_plant_refuses_the_lateral_plane_on_engines_without_it():
-    with pytest.raises(ParameterError, match="needs engine point_mass"):
+    with pytest.raises(ParameterError, match="needs command_interface acceleration"):
         PlantConfig.from_parameters({**TWO, "point_mass.tipping": True})
+    with pytest.raises(ParameterError) as error:  # the MuJoCo engine has one set of bodies
+        PlantConfig.from_parameters({**TWO, "engine": "mujoco", "lateral.robot.l2": 0.4})
+    assert str(error.value).startswith("parameter 'lateral.robot.l2' = 0.4: must equal "
+                                       "robot.l2 (0.5) with engine mujoco")
+    assert PlantConfig.from_parameters({**TWO, "engine": "mujoco"}).lateral is not None
     config = PlantConfig.from_parameters({**TWO, "noise.seed": 3})
     assert config.lateral is not None and config.lateral.noise_seed == 4
 

@@ -40,13 +40,16 @@ Publishes at ``publish_rate_hz`` (reliable depth 1):
 Service:
   ``~/push`` (std_srvs/Trigger) applies ``push.impulse``.
 
-``planes: [sagittal, lateral]`` (engine point_mass; docs/planes.md) adds a second,
-independent two-mass plant on the roll joints ``lateral.joint_names``
-(:class:`~zmp_balance.plants.planes.PlanesPlant`): ``joint_acceleration_command`` then has 4
-values [θ̈ joint_names, θ̈ lateral.joint_names], ``joint_states`` the 4 joints in that order,
-``zmp/measured`` x and y, ``foot/wrench`` the wrench whose centre of pressure is (x, y);
-``push/lateral`` (std_msgs/Float64MultiArray, [Δθ̇1, Δθ̇2] of the roll joints, rad/s) and the
-service ``~/push_lateral`` (``lateral.push.impulse``) push the lateral plane.
+``planes: [sagittal, lateral]`` (docs/planes.md) adds the roll joints ``lateral.joint_names``:
+on engine point_mass a second, independent two-mass plant
+(:class:`~zmp_balance.plants.planes.PlanesPlant`), on engine mujoco a 2-DOF ankle and waist
+of one 3-D robot (:class:`~zmp_balance.plants.mujoco_planes.MujocoPlanesPlant`).
+``joint_acceleration_command`` then has 4 values [θ̈ joint_names, θ̈ lateral.joint_names],
+``joint_states`` the 4 joints in that order, ``zmp/measured`` x and y, ``foot/wrench`` the
+wrench whose centre of pressure is (x, y); ``push/lateral`` (std_msgs/Float64MultiArray,
+[Δθ̇1, Δθ̇2] of the roll joints, rad/s) and the service ``~/push_lateral``
+(``lateral.push.impulse``) push the lateral plane; on engine mujoco ``push/hip`` stays the +x
+hip impulse and ``push/hip_lateral`` (std_msgs/Float64, N·s) is the +y one.
 
 ``point_mass.tipping: true`` makes the point-mass engine's foot rotate about its toe or heel
 when the ZMP reaches it (:class:`~zmp_balance.plants.tipping.TippingPlant`): ``zmp/measured``
@@ -188,6 +191,10 @@ def make_engine(config: PlantConfig, start_time: float, warn: Any = None) -> Pla
     if warn is not None:
         mujoco.set_mju_user_warning(warn)
     try:
+        if config.lateral is not None:
+            from zmp_balance.plants.mujoco_planes import MujocoPlanesPlant
+
+            return MujocoPlanesPlant(config, start_time)  # type: ignore[return-value]
         if config.command_interface != "acceleration":
             from zmp_balance.plants.mujoco_servo import MujocoServoPlant
 
@@ -273,7 +280,8 @@ class PlantSimulatorNode(Node):
                 return divmod(time.time_ns(), 1_000_000_000)
         self._stamp = stamp
 
-        self._planes = self._plant if isinstance(self._plant, PlanesPlant) else None
+        # Both planes (PlanesPlant, MujocoPlanesPlant): command_planes, lateral_sample, zmp_y.
+        self._planes = self._plant if config.lateral is not None else None
         js = JointState()
         js.name = list(config.joint_names)
         if config.lateral is not None:
@@ -339,6 +347,9 @@ class PlantSimulatorNode(Node):
             self.create_subscription(Float64MultiArray, "push/lateral", self._on_push_lateral,
                                      EVENT_QOS)
             self.create_service(Trigger, "~/push_lateral", self._on_push_lateral_service)
+            if hasattr(self._plant, "push_hip_lateral"):
+                self.create_subscription(Float64, "push/hip_lateral", self._on_push_hip_lateral,
+                                         EVENT_QOS)
         self.create_timer(1.0 / config.publish_rate_hz, self._tick)
         self.create_timer(1.0 / FOOT_DIAGNOSTICS_RATE_HZ, self._publish_diagnostics)
         self.add_on_set_parameters_callback(self._validate_parameters)
@@ -427,6 +438,14 @@ class PlantSimulatorNode(Node):
             self._warn("push_hip", f"ignored push/hip {impulse!r}: {why}")
             return
         self.get_logger().info(f"push/hip: {impulse:g} N*s on the hip")
+
+    def _on_push_hip_lateral(self, msg: Float64) -> None:
+        impulse = msg.data
+        if self._fallen or not self._plant.push_hip_lateral(impulse):
+            why = "the robot has fallen" if self._fallen else "not a finite impulse [N*s]"
+            self._warn("push_hip_lateral", f"ignored push/hip_lateral {impulse!r}: {why}")
+            return
+        self.get_logger().info(f"push/hip_lateral: {impulse:g} N*s on the hip (+y)")
 
     def _on_push_service(self, request: Trigger.Request, response: Trigger.Response
                          ) -> Trigger.Response:
