@@ -36,7 +36,7 @@
       zmp_margin: 0.005         # predicted ZMP kept inside support_interval shrunk by this [m] (<= reference_margin - 0.002)
       horizon: 1.2              # prediction over which the constraints are checked [s]
       blocks: [0.002, 0.004, 0.008, 0.016, 0.03, 0.05, 0.08, 0.12, 0.2, 0.3]   # correction held over these [s]
-      joint_bounds: [-0.3, 0.3, -0.7, 0.7]    # [theta1 min, max, theta2 min, max] the prediction keeps [rad]
+      joint_bounds: [-0.3, 0.3, -0.7, 0.5]    # [theta1 min, max, theta2 min, max] the prediction keeps [rad]
       time_budget: 0.25         # a solve longer than this fraction of the period falls back to LQ
       slack_weight: 10000.0     # exact penalty of a soft-constraint violation [cost per m]
       inject_failure_every: 0   # test hook: every n-th solve fails (LQ fallback); 0: never

@@ -172,7 +172,7 @@ def test_mpc_defaults_are_the_cores():
 
     options = ControllerConfig.from_parameters({"balance_mode": "mpc"}).mpc
     assert options.blocks == DEFAULT_BLOCKS and options.horizon == DEFAULT_HORIZON
-    assert options.joint_bounds == (-0.3, 0.3, -0.7, 0.7)
+    assert options.joint_bounds == (-0.3, 0.3, -0.7, 0.5)
     assert (options.zmp_margin, options.time_budget, options.slack_weight) == (0.005, 0.25, 1e4)
     assert options.inject_failure_every == 0
 

@@ -231,6 +231,11 @@ def _side(size: int) -> int:
 
 MPC_DEFAULT_BLOCKS = (0.002, 0.004, 0.008, 0.016, 0.03, 0.05, 0.08, 0.12, 0.2, 0.3)
 """Default ``mpc.blocks`` [s] (zmp_balance.control.mpc.DEFAULT_BLOCKS, kept equal by a test)."""
+MPC_DEFAULT_JOINT_BOUNDS = (-0.3, 0.3, -0.7, 0.5)
+"""Default ``mpc.joint_bounds`` [θ1_min, θ1_max, θ2_min, θ2_max] [rad]. θ2 <= 0.5 rad: past it
+(the upper body bent forward after a forward push) the linear prediction lets the rebound
+reach the heel (docs/support_constraints.md, *MuJoCo engine*); θ2 >= -0.7 rad leaves the 0.1 m
+step (θ2 down to -0.65 rad) unconstrained."""
 MPC_MAX_HORIZON = 5.0
 """Largest ``mpc.horizon`` [s]: the MPC's build time grows with horizon x rate (1.2 s at
 500 Hz: 64 ms) and its QP rows with the horizon."""
@@ -358,7 +363,7 @@ SCHEMA: tuple[ParamSpec, ...] = (
     _spec("mpc.blocks", list(MPC_DEFAULT_BLOCKS),
           "balance_mode mpc: durations [s] over which the correction is held (the LQ law after "
           "their sum, which must not exceed mpc.horizon)", (CONTROLLER,)),
-    _spec("mpc.joint_bounds", [-0.3, 0.3, -0.7, 0.7],
+    _spec("mpc.joint_bounds", list(MPC_DEFAULT_JOINT_BOUNDS),
           "balance_mode mpc: [theta1_min, theta1_max, theta2_min, theta2_max] [rad] the "
           "prediction keeps (where the linear ZMP of eq. 7 holds)", (CONTROLLER,)),
     _spec("mpc.time_budget", 0.25,
@@ -532,7 +537,7 @@ class MpcOptions:
     zmp_margin: float = 0.005
     horizon: float = 1.2
     blocks: tuple[float, ...] = MPC_DEFAULT_BLOCKS
-    joint_bounds: tuple[float, float, float, float] = (-0.3, 0.3, -0.7, 0.7)
+    joint_bounds: tuple[float, float, float, float] = MPC_DEFAULT_JOINT_BOUNDS
     time_budget: float = 0.25
     slack_weight: float = 1e4
     inject_failure_every: int = 0

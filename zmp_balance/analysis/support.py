@@ -37,7 +37,7 @@ from zmp_balance.control.design import LqDesign, two_mass_servo_design
 from zmp_balance.control.law import ServoController
 from zmp_balance.control.model import hip_push_velocity
 from zmp_balance.control.mpc import SupportMpc
-from zmp_balance.params import MpcOptions, PlantConfig, RobotParameters
+from zmp_balance.params import MPC_DEFAULT_JOINT_BOUNDS, MpcOptions, PlantConfig, RobotParameters
 from zmp_balance.plants.point_mass import PlantSimulator
 from zmp_balance.plants.tipping import TippingPlant
 
@@ -49,14 +49,18 @@ __all__ = [
     "hip_push_velocity",
     "largest_recovered_push",
     "make_controller",
+    "mujoco_largest_push",
+    "mujoco_push_run",
+    "rigid_body_capture_point_limit",
     "run_closed_loop",
 ]
 
 MODES = ("lq", "mpc")
 
-JOINT_BOUNDS = (-0.3, 0.3, -0.7, 0.7)
-"""Joint angles [rad] the MPC keeps its prediction in: where the linear ZMP (eq. 7) is still
-within a few mm of the nonlinear one, well inside the plant's joint_position_limits."""
+JOINT_BOUNDS = MPC_DEFAULT_JOINT_BOUNDS
+"""Joint angles [rad] the MPC keeps its prediction in (the ``mpc.joint_bounds`` default): where
+the linear ZMP (eq. 7) is still within a few mm of the nonlinear one, well inside the plant's
+joint_position_limits."""
 
 
 def com_height(robot: RobotParameters) -> float:
@@ -207,27 +211,71 @@ def reference_run(mode: str, value: float, tipping: bool, rate_hz: float = 500.0
     return run_closed_loop(controller, plant, lambda _t: value, duration, rate_hz)
 
 
-def mujoco_largest_push(mode: str, direction: float, upper: float, rate_hz: float = 500.0,
-                        resolution: float = 1.0, settle: float = 4.0,
-                        log: list | None = None) -> float:
-    """As :func:`largest_recovered_push` on the MuJoCo engine (the generated default robot,
-    the foot free on the floor): a grid scan of hip pushes (``MujocoPlant.push_hip``) at
-    0.5 s, recovered as ``rigid_body.recovered`` says (never fell; over the last 0.5 s the CoP
-    within 5 mm of the reference 0 and the sole within 0.5 deg of flat), ``settle`` s after."""
-    from zmp_balance.analysis.rigid_body import Push, closed_loop, mujoco_factory, recovered
+def rigid_body_capture_point_limit(config: PlantConfig | None = None) -> tuple[float, float]:
+    """(forward, backward) ankle-strategy limits [N·s] of a hip push for the MuJoCo robot of
+    ``config`` (default: the generated default robot), as :func:`capture_point_limit` but with
+    the rigid bodies: J = v⁻¹ ω (x_toe − x_c) forward and v⁻¹ ω (x_c − x_heel) backward, where
+    x_c, z_c are the whole model's CoM (foot included) after settling, ω = sqrt(g / z_c), and
+    v the CoM velocity that a 1 N·s hip push gives (``MujocoPlant.push_hip`` through one
+    physics step, the foot on the floor): the link inertias and the drives' armature make it
+    differ from the point masses' 1 / (m1 + m2)."""
+    import mujoco
+
+    from zmp_balance.plants.mujoco import MujocoPlant
+
+    config = config or plant_config(engine="mujoco")
+    plant = MujocoPlant(config)
+    model, data = plant.model, plant.data
+    mujoco.mj_forward(model, data)
+    mujoco.mj_subtreeVel(model, data)
+    x_c = float(data.subtree_com[0][0]) - float(plant.origin[0])
+    z_c = float(data.subtree_com[0][2])
+    v0 = float(data.subtree_linvel[0][0])
+    plant.command(0.0, 0.0, plant.time)
+    plant.push_hip(1.0)
+    plant.step()
+    mujoco.mj_forward(model, data)
+    mujoco.mj_subtreeVel(model, data)
+    v = float(data.subtree_linvel[0][0]) - v0
+    omega = math.sqrt(config.robot.g / z_c)
+    heel, toe = config.support_interval
+    return omega * (toe - x_c) / v, omega * (x_c - heel) / v
+
+
+def mujoco_push_run(mode: str, impulse: float, rate_hz: float = 500.0, settle: float = 4.0,
+                    design: LqDesign | None = None, config: PlantConfig | None = None,
+                    **mpc_options):
+    """One hip push [N·s] (negative: backward) at 0.5 s on the MuJoCo engine (the generated
+    default robot, the foot free on the floor), p_ref = 0, for ``settle`` s after it:
+    (``rigid_body.ClosedLoopRun``, the controller)."""
+    from zmp_balance.analysis.rigid_body import Push, closed_loop, mujoco_factory
     from zmp_balance.control.reference import ReferenceProfile
 
+    config = config or plant_config(engine="mujoco")
+    design = design or two_mass_servo_design(config.robot, rate_hz=rate_hz)
+    controller = make_controller(mode, design, config, **mpc_options)
+    run = closed_loop(mujoco_factory(config)(), design, ReferenceProfile("constant", value=0.0),
+                      0.5 + settle, rate_hz, config.acceleration_limits,
+                      [Push(0.5, hip=impulse)], controller=controller)
+    return run, controller
+
+
+def mujoco_largest_push(mode: str, direction: float, upper: float, rate_hz: float = 500.0,
+                        resolution: float = 1.0, settle: float = 4.0,
+                        log: list | None = None, **mpc_options) -> float:
+    """As :func:`largest_recovered_push` on the MuJoCo engine (:func:`mujoco_push_run`): a grid
+    scan of hip pushes (``MujocoPlant.push_hip``) at 0.5 s, recovered as
+    ``rigid_body.recovered`` says (never fell; over the last 0.5 s the CoP within 5 mm of the
+    reference 0 and the sole within 0.5 deg of flat), ``settle`` s after."""
+    from zmp_balance.analysis.rigid_body import recovered
+
     config = plant_config(engine="mujoco")
-    make_plant = mujoco_factory(config)
     design = two_mass_servo_design(config.robot, rate_hz=rate_hz)
-    reference = ReferenceProfile("constant", value=0.0)
     best = 0.0
     impulse = resolution
     while impulse <= upper + 1e-9:
-        controller = make_controller(mode, design, config)
-        run = closed_loop(make_plant(), design, reference, 0.5 + settle, rate_hz,
-                          config.acceleration_limits, [Push(0.5, hip=direction * impulse)],
-                          controller=controller)
+        run, controller = mujoco_push_run(mode, direction * impulse, rate_hz, settle, design,
+                                          config, **mpc_options)
         ok = recovered(run)
         if log is not None:
             log.append((direction * impulse, ok, getattr(controller, "counters", None)))
@@ -284,17 +332,20 @@ def main(argv: list[str] | None = None) -> int:
     print(f"capture-point limit (ankle strategy) of a hip push: forward {forward:.2f} N*s, "
           f"backward {backward:.2f} N*s (z_com {com_height(config.robot):.4f} m)")
     if args.mujoco:
-        print("| engine | mode | largest fwd push [N·s] (fraction) "
-              "| largest bwd push [N·s] (fraction) | LQ fallbacks |")
+        rigid_fwd, rigid_bwd = rigid_body_capture_point_limit()
+        print(f"rigid-body capture-point limit (MuJoCo model, link inertias and armature): "
+              f"forward {rigid_fwd:.2f} N*s, backward {rigid_bwd:.2f} N*s")
+        print("| engine | mode | largest fwd push [N·s] (of point-mass / rigid-body limit) "
+              "| largest bwd push [N·s] (of point-mass / rigid-body limit) | LQ fallbacks |")
         print("|---|---|---|---|---|")
         for mode in MODES:
             log: list = []
             fwd = mujoco_largest_push(mode, 1.0, 1.5 * forward, args.rate, log=log)
             bwd = mujoco_largest_push(mode, -1.0, 3.0 * backward, args.rate, log=log)
             fallbacks = sum(c.fallbacks for _, _, c in log if c is not None)
-            print(f"| mujoco | {mode} | {fwd:.1f} ({fwd / forward:.0%}) | "
-                  f"{bwd:.1f} ({bwd / backward:.0%}) | {fallbacks} in {len(log)} runs |",
-                  flush=True)
+            print(f"| mujoco | {mode} | {fwd:.1f} ({fwd / forward:.0%} / {fwd / rigid_fwd:.0%}) "
+                  f"| {bwd:.1f} ({bwd / backward:.0%} / {bwd / rigid_bwd:.0%}) "
+                  f"| {fallbacks} in {len(log)} runs |", flush=True)
         return 0
     rows = evaluate(args.rate, args.resolution)
     print("| mode | largest fwd push [N·s] (fraction) | largest bwd push [N·s] (fraction) "
