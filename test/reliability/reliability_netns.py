@@ -219,7 +219,9 @@ class LoopRun:
 
 def run_loop(pair: NetnsPair, log_dir: Path, domain_id: int, *, duration: float,
              reference: float, delay: float = 0.0, loss: float = 0.0, rate_hz: float = 250.0,
-             partition: tuple[float, float] | None = None) -> LoopRun:
+             partition: tuple[float, float] | None = None,
+             controller_parameters: dict[str, object] | None = None,
+             push: tuple[float, float] | None = None, push_after: float = 2.0) -> LoopRun:
     """Plant (+ relay) in namespace a, controller and probe in b. Once the loop is closed
     (the probe sees commands and ZMP samples, and the plant logs that it follows the
     commands) the probe publishes ``reference`` and records for ``duration`` s.
@@ -227,6 +229,11 @@ def run_loop(pair: NetnsPair, log_dir: Path, domain_id: int, *, duration: float,
     ``record["link"]`` then has when it was asked to go down (``down_requested``), when it was
     down for sure (``down``) and when it was asked to come up (``up_requested``), in the
     probe's time base.
+    ``controller_parameters``: controller parameters on top of the config (e.g.
+    ``{"balance_mode": "mpc", "mpc": {"time_budget": 1.0}}``, written as YAML flow).
+    ``push``: a joint velocity impulse [rad/s] published on ``push`` ``push_after`` s after the
+    reference by test/reliability/reliability_pusher.py in namespace a (next to the plant, off
+    the faulty link); ``record["link"]["push_sent"]`` says when.
     Every process is stopped before returning; times in the record are s since the probe
     started.
 
@@ -240,8 +247,11 @@ def run_loop(pair: NetnsPair, log_dir: Path, domain_id: int, *, duration: float,
     plant_params.write_text(f"/**/plant_simulator:\n  ros__parameters:\n"
                             f"    publish_rate_hz: {rate_hz}\n")
     ctrl_params = log_dir / "controller.yaml"
+    extra = "".join(f"    {key}: {json.dumps(value)}\n"
+                    for key, value in (controller_parameters or {}).items())
     ctrl_params.write_text(f"/**/controller:\n  ros__parameters:\n"
-                           f"    control_rate_hz: {rate_hz}\n    diagnostics_rate_hz: 10.0\n")
+                           f"    control_rate_hz: {rate_hz}\n    diagnostics_rate_hz: 10.0\n"
+                           + extra)
     out = log_dir / "probe.json"
     processes: list[NodeProcess] = []
     came_up: dict[str, float] = {}
@@ -259,6 +269,12 @@ def run_loop(pair: NetnsPair, log_dir: Path, domain_id: int, *, duration: float,
         processes.append(pair.start(pair.b, "controller", "zmp_balance.nodes.controller",
                                     ["--params-file", str(CONFIG), "--params-file",
                                      str(ctrl_params)], domain_id, log_dir))
+        push_go = log_dir / "push.go"
+        if push is not None:
+            processes.append(pair.start(pair.a, "pusher", str(HERE / "reliability_pusher.py"),
+                                        [], domain_id, log_dir,
+                                        (f"--impulse={push[0]!r},{push[1]!r}", "--go",
+                                         str(push_go))))
         go = Path(str(out) + ".go")
         probe = pair.start(pair.b, "probe", str(HERE / "reliability_probe.py"), [], domain_id,
                            log_dir, ("--out", str(out), "--duration", f"{duration}",
@@ -280,6 +296,12 @@ def run_loop(pair: NetnsPair, log_dir: Path, domain_id: int, *, duration: float,
         # from it; the probe polls the go file at 10 Hz, and the test's windows start at the
         # probe's reference_sent)
         came_up["step"] = began - probe_started
+        if push is not None:
+            _sleep_until(began + push_after, processes, allow_exit=("pusher",))
+            push_go.write_text("go\n")
+            _wait_until(lambda: Path(str(push_go) + ".sent").exists(), processes, 10.0,
+                        "the pusher did not publish the push", allow_exit=("pusher",))
+            link_events["push_sent"] = float(Path(str(push_go) + ".sent").read_text())
         if partition is not None:
             start, length = partition
             _sleep_until(began + start, processes)
@@ -312,18 +334,21 @@ SETTLE = 0.5
 """s between the plant following the commands and the step: the loop runs closed first."""
 
 
-def _wait_until(condition, processes: list[NodeProcess], timeout: float, what: str) -> None:
+def _wait_until(condition, processes: list[NodeProcess], timeout: float, what: str,
+                allow_exit: tuple[str, ...] = ()) -> None:
     deadline = time.monotonic() + timeout
     while not condition():
         if time.monotonic() > deadline:
             raise RuntimeError(f"the loop did not come up within {timeout:g} s: {what}")
-        _sleep_until(time.monotonic() + 0.05, processes)
+        _sleep_until(time.monotonic() + 0.05, processes, allow_exit)
 
 
-def _sleep_until(deadline: float, processes: list[NodeProcess]) -> None:
+def _sleep_until(deadline: float, processes: list[NodeProcess],
+                 allow_exit: tuple[str, ...] = ()) -> None:
+    """Sleep, raising if a process (other than those of ``allow_exit``) exited early."""
     while time.monotonic() < deadline:
         for process in processes:
-            if not process.running:
+            if not process.running and process.node not in allow_exit:
                 raise RuntimeError(f"{process.node} exited early ({process.process.returncode}):"
                                    f" {process.stderr[-500:]}")
         time.sleep(0.05)

@@ -6,7 +6,7 @@ on the plant, then recovery.
 They need root and iproute2 (+ iptables for loss); scripts/test.sh installs the tools when it
 runs as root. Where something is missing they are skipped with a reason that names it and how
 to get it, except under CI=true (as .ci/run is run), where that is a failure: CI must prove
-they ran. ROS_DOMAIN_ID 54 inside the namespaces only."""
+they ran. ROS_DOMAIN_ID 54 inside the namespaces only (ZMP_NETNS_DOMAIN overrides it)."""
 
 from __future__ import annotations
 
@@ -29,8 +29,12 @@ from reliability_support import LIMITS, count_lines
 
 pytestmark = [pytest.mark.netns, pytest.mark.dds, pytest.mark.slow]
 
-DOMAIN = 54
+DOMAIN = int(os.environ.get("ZMP_NETNS_DOMAIN", "54"))
 STEP = 0.1
+PUSH = (0.5, -1.5)
+"""Joint velocity impulse [rad/s] of a 15 N·s hip push on the point masses (Δθ̇1 = J / (m1 l1),
+Δθ̇2 = −3 Δθ̇1; control.model.hip_push_velocity): offline at 250 Hz it takes the LQ servo's ZMP
+24 mm past the toe."""
 
 
 def _unavailable(reason: str) -> NoReturn:
@@ -133,3 +137,35 @@ def test_a_partition_gives_safe_mode_then_recovery(pair, tmp_path):
     assert count_lines(plant.stderr, PLANT_FOLLOWING) >= 2
     error = tracking_error(run.record, STEP, duration - 1.5, duration - 0.5)
     assert error < 0.05 * STEP, f"ZMP error {error:.4g} m after the partition healed"
+
+
+@pytest.mark.parametrize("mode", ["lq", "mpc"])
+def test_a_push_across_the_delayed_lossy_link(iptables, pair, tmp_path, mode):
+    # 20 ms + 20 % each way, standing at 0, a 15 N·s hip push 2 s after the loop closed: the
+    # LQ servo drives the ZMP past the toe (44-51 mm in the runs of docs/support_constraints.md),
+    # the MPC keeps it inside the foot (toe 0.197, heel -0.047 m at worst there) and both come
+    # back. mpc.time_budget 1 (the whole 4 ms period): a preempted solve on this shared machine
+    # would otherwise be an LQ period right after the push (the fallback has its own test).
+    delay, loss = 0.02, 0.2
+    duration = 7.0
+    parameters = {"balance_mode": mode} | ({"mpc": {"time_budget": 1.0}} if mode == "mpc" else {})
+    run = run_loop(pair, tmp_path, DOMAIN, duration=duration, reference=0.0, delay=delay,
+                   loss=loss, controller_parameters=parameters, push=PUSH, push_after=2.0)
+    _clean_exits(run)
+    assert _commands_safe(run.record) > 500
+    assert "push_sent" in run.record["link"]
+    plant = next(p for p in run.processes if p.node == "plant_simulator")
+    assert count_lines(plant.stderr, "push: joint velocities changed by") == 1
+    diagnostics = run.record["diagnostics"]
+    assert diagnostics and diagnostics[-1][1]["balance_mode"] == mode
+    path = excursion(run.record, 0.0, 0.0, duration - 0.5)
+    low, high = SUPPORT_INTERVAL
+    if mode == "lq":
+        assert path["zmp_range_m"][1] > high + 0.02, path
+    else:
+        assert int(diagnostics[-1][1]["mpc_active"]) > 0
+        assert float(diagnostics[-1][1]["mpc_time_budget_us"]) == pytest.approx(4000.0)
+        assert path["outside_support_s"] == 0.0 and low < path["zmp_range_m"][0] \
+            and path["zmp_range_m"][1] < high, path
+    error = tracking_error(run.record, 0.0, duration - 1.5, duration - 0.5)
+    assert error < 0.005, f"ZMP error {error:.4g} m after the push"
