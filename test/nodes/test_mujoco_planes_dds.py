@@ -33,6 +33,19 @@ def foot(items) -> dict[str, str]:
     return {kv.key: kv.value for kv in items[-1][1].status[0].values}
 
 
+def wait_or_explain(collector, predicate, timeout, live, what, foot_topic):
+    """collector.wait_for, failing with what the plant said (a fall, dropped steps)."""
+    try:
+        return collector.wait_for(predicate, timeout=timeout, processes=live, what=what)
+    except pytest.fail.Exception as error:
+        items = foot_topic.items()
+        said = foot(items) if items else {}
+        keys = ("fallen", "fell_at_s", "max_tilt_deg", "dropped_steps", "physics_steps",
+                "commands")
+        pytest.fail(f"{str(error).splitlines()[0]}; plant: "
+                    f"{ {k: said.get(k) for k in keys} }")
+
+
 def start(launcher, observer):
     topics = {
         "zmp": observer.collect(PointStamped, "zmp/measured"),
@@ -73,7 +86,7 @@ def test_a_step_to_x_y_is_tracked_on_the_mujoco_robot_in_both_planes(launcher, o
             t_move = moved_at(items)
             return t_move is not None and stamp(items[-1][1]) > t_move + 6.0
 
-        items = zmp.wait_for(done, timeout=40.0, processes=live, what="6 s after the step")
+        items = wait_or_explain(zmp, done, 40.0, live, "6 s after the step", topics["foot"])
         t_move = moved_at(items)
         window = [m.point for _, m in items if t_move + 5.0 <= stamp(m) <= t_move + 6.0]
         assert len(window) > 50
@@ -124,7 +137,7 @@ def test_a_lateral_hip_push_moves_the_cop_to_plus_y_and_is_recovered(launcher, o
         zmp.wait_for(count=20, processes=live)
         push = observer.publisher(Float64, "push/hip_lateral")
         observer.wait_for_subscribers("push/hip_lateral", processes=live)
-        push.publish(Float64(data=3.0))  # N*s, +y at the hip (offline: 5 recovered, 10 not)
+        push.publish(Float64(data=1.0))  # N*s, +y at the hip (offline: 1 recovered, 2 not)
 
         def pushed_at(items) -> float | None:
             return next((stamp(m) for _, m in items if m.point.y > 2e-3), None)
@@ -133,7 +146,7 @@ def test_a_lateral_hip_push_moves_the_cop_to_plus_y_and_is_recovered(launcher, o
             t_push = pushed_at(items)
             return t_push is not None and stamp(items[-1][1]) > t_push + 5.0
 
-        items = zmp.wait_for(done, timeout=30.0, processes=live, what="5 s after the push")
+        items = wait_or_explain(zmp, done, 30.0, live, "5 s after the push", topics["foot"])
         t_push = pushed_at(items)
         after = [m.point for _, m in items if stamp(m) >= t_push]
         assert max(p.y for p in after) > 2e-3  # the CoP went to +y first (the push's side)

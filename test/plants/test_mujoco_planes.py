@@ -58,8 +58,8 @@ def test_the_model_has_two_hinges_per_joint_roll_first_and_the_lateral_foot():
     assert axes["ankle_roll"] == axes["waist_roll"] == (1.0, 0.0, 0.0)
     assert axes["ankle_pitch"] == axes["waist_pitch"] == (0.0, 1.0, 0.0)
     armature = {n: float(m.dof_armature[m.jnt_dofadr[j]]) for j, n in enumerate(names)}
-    assert armature["ankle_roll"] == armature["ankle_pitch"] == 0.2
-    assert armature["waist_roll"] == armature["waist_pitch"] == 0.1
+    assert armature["ankle_roll"] == armature["ankle_pitch"] == 2.0  # ARMATURE_PLANES
+    assert armature["waist_roll"] == armature["waist_pitch"] == 1.0
     sole = m.geom("sole")
     np.testing.assert_allclose(sole.size, [0.125, 0.05, 0.01])
     np.testing.assert_allclose(sole.pos, [X_FOOT, Y_FOOT, Z_FOOT])
@@ -198,10 +198,10 @@ def test_hip_pushes_move_the_cop_the_way_they_push():
     for method, axis in (("push_hip", 0), ("push_hip_lateral", 1)):
         plant = make()
         start = (plant.cop(), plant.cop_y())
-        assert getattr(plant, method)(5.0)
+        assert getattr(plant, method)(0.02)  # 20 N for 1 ms: the CoP stays on the sole
         plant.command_planes((0.0, 0.0, 0.0, 0.0), 0.0)
         plant.advance_to(1e-3)
         moved = (plant.cop() - start[0], plant.cop_y() - start[1])
         # A +x (+y) force at the hip, 1 m up, is resisted by the floor pushing back at the
         # sole: the ground moment tips the CoP towards +x (+y) (the robot leans that way).
-        assert moved[axis] > 1e-3 and abs(moved[1 - axis]) < 0.1 * moved[axis]
+        assert moved[axis] > 2e-4 and abs(moved[1 - axis]) < 0.1 * moved[axis]

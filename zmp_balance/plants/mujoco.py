@@ -63,6 +63,7 @@ from zmp_balance.plants.base import FootState, PlantDivergedError, PlantEngine, 
 
 __all__ = [
     "ARMATURE",
+    "ARMATURE_PLANES",
     "CONTACT_FORCE",
     "FALL_TILT",
     "FOOT_HALF_WIDTH",
@@ -87,6 +88,13 @@ ARMATURE = (0.2, 0.1)
 """Rotor inertia [kg·m²] reflected at the ankle and the waist (a harmonic drive with a rotor
 of ~2e-5 kg·m² at 100:1 is 0.2), as a real drive has; it also steadies the light foot (its
 pitch in the default step is 2.5x larger without)."""
+ARMATURE_PLANES = (2.0, 1.0)
+"""Rotor inertia [kg·m²] of each hinge of the two-plane robot (plants/mujoco_planes.py; a rotor
+of 2e-4 kg·m² at 100:1): its exact computed torque holds the hinges rigid, so the robot rocks
+on the sole's soft contact, whose stiffness MuJoCo scales with the foot's effective inertia
+(the foot plus the rotors); with 0.2 the roll rocking (~3 Hz) sits in the lateral servo's
+band and a 0.014 rad/s roll push grows into an oscillation to the sole's edges, with 2.0 it
+peaks at 9 mm and is gone in 2 s (docs/planes.md)."""
 FALL_TILT = math.radians(20.0)
 """Sole tilt [rad] beyond which the robot counts as fallen."""
 CONTACT_FORCE = 1.0
@@ -131,7 +139,8 @@ def robot_mjcf(config: PlantConfig, *, mass_distribution: str = "spheres",
     "spheres" (m1, m2 at the link tips as solid spheres) or "rods" (each spread uniformly
     along its link). ``lateral`` (planes [sagittal, lateral], plants/mujoco_planes.py): a
     roll hinge about +x (``lateral.joint_names``, its limits, the pitch hinge's armature) is
-    listed before each pitch hinge, and the sole spans ``lateral.support_interval`` in y
+    listed before each pitch hinge, every hinge has the rotor inertia :data:`ARMATURE_PLANES`,
+    and the sole spans ``lateral.support_interval`` in y
     (stored as the mirrored p = −y interval) instead of ±FOOT_HALF_WIDTH."""
     if mass_distribution not in ("spheres", "rods"):
         raise ValueError(f"mass_distribution = {mass_distribution!r}: must be spheres or rods")
@@ -142,14 +151,16 @@ def robot_mjcf(config: PlantConfig, *, mass_distribution: str = "spheres",
     ankle, waist = config.joint_names
     half, fy = FOOT_HALF_WIDTH, 0.0
     roll1 = roll2 = ""
+    armature = ARMATURE
     if lateral is not None:
+        armature = ARMATURE_PLANES
         y_low, y_high = -lateral.support_interval[1], -lateral.support_interval[0]
         half, fy = 0.5 * (y_high - y_low), 0.5 * (y_low + y_high)
         rlo1, rhi1, rlo2, rhi2 = lateral.joint_position_limits
         roll1 = (f'<joint name="{lateral.joint_names[0]}" type="hinge" axis="1 0 0" '
-                 f'range="{_f(rlo1)} {_f(rhi1)}" armature="{_f(ARMATURE[0])}"/>\n        ')
+                 f'range="{_f(rlo1)} {_f(rhi1)}" armature="{_f(armature[0])}"/>\n        ')
         roll2 = (f'<joint name="{lateral.joint_names[1]}" type="hinge" axis="1 0 0" '
-                 f'range="{_f(rlo2)} {_f(rhi2)}" armature="{_f(ARMATURE[1])}"/>\n          ')
+                 f'range="{_f(rlo2)} {_f(rhi2)}" armature="{_f(armature[1])}"/>\n          ')
     fx, fz = 0.5 * (low + high), 0.5 * FOOT_HEIGHT
     flen = high - low
     ifx = FOOT_MASS / 12.0 * (4 * half * half + FOOT_HEIGHT**2)
@@ -192,7 +203,7 @@ def robot_mjcf(config: PlantConfig, *, mass_distribution: str = "spheres",
             solref="{SOLREF}" solimp="{SOLIMP}" rgba="0.3 0.3 0.3 1"/>
       <body name="lower_link" pos="0 0 0">
         {roll1}<joint name="{ankle}" type="hinge" axis="0 1 0" range="{_f(lo1)} {_f(hi1)}"
-               armature="{_f(ARMATURE[0])}"/>
+               armature="{_f(armature[0])}"/>
         <site name="{FT_SITE}" pos="0 0 0" size="0.01"/>
         <inertial pos="0 0 {_f(c1)}" mass="{_f(r.m1)}"
                   diaginertia="{_f(inertia1[0])} {_f(inertia1[1])} {_f(inertia1[2])}"/>
@@ -200,7 +211,7 @@ def robot_mjcf(config: PlantConfig, *, mass_distribution: str = "spheres",
               fromto="0 0 {_f(g1_bottom)} 0 0 {_f(r.l1)}"/>
         <body name="upper_link" pos="0 0 {_f(r.l1)}">
           {roll2}<joint name="{waist}" type="hinge" axis="0 1 0" range="{_f(lo2)} {_f(hi2)}"
-                 armature="{_f(ARMATURE[1])}"/>
+                 armature="{_f(armature[1])}"/>
           <inertial pos="0 0 {_f(c2)}" mass="{_f(r.m2)}"
                     diaginertia="{_f(inertia2[0])} {_f(inertia2[1])} {_f(inertia2[2])}"/>
           <geom name="upper_link_geom" type="capsule" size="0.04" fromto="0 0 0 0 0 {_f(u_top)}"/>

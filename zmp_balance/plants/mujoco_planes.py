@@ -26,7 +26,12 @@ Sensors: the ZMP is the sole's centre of pressure in x and y (the sole contact s
 wrench: x = −(τ + c × F)_y / F_z, y = (τ + c × F)_x / F_z, in the frame of the initial sole
 origin); the F/T sensor at the ankle gives the full wrench in the foot's axes (its CoP has
 both coordinates). ``push_hip`` (+x) and ``push_hip_lateral`` (+y) apply a horizontal force
-impulse at the hip that the joint torques do not compensate. Presents the interface of
+impulse at the hip; the torque solve includes it (stiff joints hold: the robot moves on its
+foot, the hinges as commanded). Every hinge has the rotor inertia ``ARMATURE_PLANES``
+(2.0, 1.0 kg·m²): MuJoCo scales the soft contact's stiffness with the foot's effective inertia
+(foot plus rotors), and with the hinges held rigid the robot rocks on it; with the sagittal
+engine's 0.2 the roll rocking (~3 Hz) sat in the lateral servo's band (docs/planes.md).
+Presents the interface of
 :class:`~zmp_balance.plants.planes.PlanesPlant` the node uses (``command_planes``,
 ``push_lateral``, ``lateral_sample``, ``zmp_y``).
 """
@@ -166,18 +171,27 @@ class MujocoPlanesPlant(MujocoPlant):
 
     def _physics(self, a1: float, a2: float) -> None:
         """One mj_step with the hinge torques that give accelerations [a1, a2, roll] under the
-        contacts (module doc); a hip push adds its force on top, uncompensated."""
+        contacts and a hip push's force, if any (module doc): the stiff joints hold, the push
+        moves the robot on its foot."""
         m, d, dofs = self.model, self.data, self._dofs
         b1, b2 = self._roll_accelerations()
         mujoco.mj_step1(m, d)
         want = np.array([a1, a2, b1, b2])
         mujoco.mj_fullM(m, d, self._full)
         tau = self._full[np.ix_(dofs, dofs)] @ want + d.qfrc_bias[dofs] - d.qfrc_passive[dofs]
+        push = self._push
+        push[:] = 0.0
+        if self._push_force or self._lateral_force:
+            waist_joint = m.dof_jntid[dofs[1]]
+            mujoco.mj_applyFT(m, d, np.array([self._push_force, self._lateral_force, 0.0]),
+                              np.zeros(3), np.array(d.xanchor[waist_joint]),
+                              int(m.jnt_bodyid[waist_joint]), push)
+            self._push_force = self._lateral_force = 0.0
         applied = self._applied
-        applied[:] = 0.0
 
         def accelerations(torques: np.ndarray) -> np.ndarray:
-            applied[dofs] = torques
+            applied[:] = push
+            applied[dofs] += torques
             mujoco.mj_forwardSkip(m, d, _VEL, 1)
             return d.qacc[dofs].copy()
 
@@ -192,17 +206,9 @@ class MujocoPlanesPlant(MujocoPlant):
         except np.linalg.LinAlgError:  # singular only if a hinge had no effect: keep the guess
             pass
         tau = np.clip(tau, -self._tau_limits4, self._tau_limits4)
-        applied[dofs] = tau
+        applied[:] = push
+        applied[dofs] += tau
         self._pushed = False
-        if self._push_force or self._lateral_force:
-            push = self._push
-            push[:] = 0.0
-            waist_joint = m.dof_jntid[dofs[1]]
-            mujoco.mj_applyFT(m, d, np.array([self._push_force, self._lateral_force, 0.0]),
-                              np.zeros(3), np.array(d.xanchor[waist_joint]),
-                              int(m.jnt_bodyid[waist_joint]), push)
-            applied += push
-            self._push_force = self._lateral_force = 0.0
         self.tau = (float(tau[0]), float(tau[1]))
         self.tau_lateral = (float(tau[2]), float(tau[3]))
         mujoco.mj_step2(m, d)
