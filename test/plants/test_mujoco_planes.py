@@ -174,12 +174,13 @@ def test_a_small_lateral_step_is_the_point_mass_lateral_plants():
     point = _servo_run(PlanesPlant(PlantConfig.from_parameters(
         {"planes": ["sagittal", "lateral"], "command_timeout": 100.0})), step, 4.0)
     # The rigid bodies (spheres, a foot on a soft floor) against the point masses: the roll
-    # angle within 2.5 % of its peak (20 mrad), the CoP within 10 % of the step (the sole's
-    # compliance lags the CoP in the undershoot) and both on the reference at the end.
+    # angle within 1.5 % of its peak (21 mrad; measured 0.6 %), the CoP within 6 % of the step
+    # (measured 4.2 %: the sole's compliance lags the CoP in the undershoot) and on the
+    # reference at the end.
     peak = np.abs(point[:, 2]).max()
     assert peak > 0.015
-    assert np.abs(rigid[:, 2] - point[:, 2]).max() < 0.025 * peak
-    assert np.abs(rigid[:, 1] - point[:, 1]).max() < 0.1 * step
+    assert np.abs(rigid[:, 2] - point[:, 2]).max() < 0.015 * peak
+    assert np.abs(rigid[:, 1] - point[:, 1]).max() < 0.06 * step
     assert rigid[-1, 1] == pytest.approx(step, rel=0.02)
     assert np.abs(rigid[:, 3]).max() < 2e-4  # x untouched
 

@@ -57,10 +57,10 @@ __all__ = ["MujocoPlanesPlant"]
 
 _VEL = int(mujoco.mjtStage.mjSTAGE_VEL)
 SETTLE_DAMPING = 40.0
-"""Velocity damping [1/s] while the foot settles: about critical for the roll rocking mode
-(ω ≈ 21 rad/s on the default foot)."""
+"""Velocity damping [1/s] while the foot settles: the robot's rocking on the contact decays at
+20 /s."""
 SETTLE_TIME_PLANES = 0.5
-"""Seconds the foot settles (12 time constants of the damped rocking)."""
+"""Seconds the foot settles (10 time constants of the damped rocking)."""
 
 
 def _clip(value: float, limit: float) -> float:
@@ -87,8 +87,8 @@ class MujocoPlanesPlant(MujocoPlant):
 
     def _settle(self) -> None:
         """The foot sinks into the floor with every hinge held, every velocity damped at
-        :data:`SETTLE_DAMPING` (the robot held rigid rocks on the soft contact at ~3 Hz in
-        roll, barely damped by the contact, ±6 mm in CoP y after the drop)."""
+        :data:`SETTLE_DAMPING` (the robot held rigid rocks on the soft contact, barely damped
+        by it: undamped, ±6 mm in CoP y after the drop)."""
         m, d = self.model, self.data
         name2id, joint = mujoco.mj_name2id, mujoco.mjtObj.mjOBJ_JOINT
         ix = self._ix
