@@ -518,10 +518,7 @@ class MujocoPlant(PlantEngine):
         m, d, ix = self.model, self.data, self._ix
         mujoco.mj_step1(m, d)
         av, wv = ix.ankle_v, ix.waist_v
-        t1, t2 = self._hinge_torques(a1, a2)
-        lim1, lim2 = self._tau_limits
-        t1 = lim1 if t1 > lim1 else (-lim1 if t1 < -lim1 else t1)
-        t2 = lim2 if t2 > lim2 else (-lim2 if t2 < -lim2 else t2)
+        t1, t2 = self._limited_torques(a1, a2)
         applied = self._applied
         if self._pushed:  # last step's push force is still in there
             applied[:] = 0.0
@@ -538,6 +535,15 @@ class MujocoPlant(PlantEngine):
             self._pushed = True
         self.tau = (t1, t2)
         mujoco.mj_step2(m, d)
+
+    def _limited_torques(self, a1: float, a2: float) -> tuple[float, float]:
+        """The generalised forces to apply on the hinges this step: :meth:`_hinge_torques`
+        clipped to ``mujoco.torque_limits`` (after mj_step1)."""
+        t1, t2 = self._hinge_torques(a1, a2)
+        lim1, lim2 = self._tau_limits
+        t1 = lim1 if t1 > lim1 else (-lim1 if t1 < -lim1 else t1)
+        t2 = lim2 if t2 > lim2 else (-lim2 if t2 < -lim2 else t2)
+        return t1, t2
 
     def _hinge_torques(self, a1: float, a2: float) -> tuple[float, float]:
         """τ = [M q̈_des + c − passive]_hinges with the foot's acceleration zero (computed
