@@ -18,9 +18,10 @@ import pytest
 import ros_harness
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PointStamped
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from ros_harness import diagnostic_values, point, stamp
 from scipy.signal import medfilt
-from std_msgs.msg import Float64MultiArray
+from std_msgs.msg import Bool, Float64MultiArray
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "analysis"))
 import hand_built_loop
@@ -35,6 +36,8 @@ DURATION = 5.0
 POSITION_LIMITS = (-0.5, 0.5, -1.5, 1.5)  # joint_position_limits of config/zmp_balance.yaml
 VELOCITY_LIMITS = (2.0, 4.0)  # velocity_limits of config/zmp_balance.yaml
 RATE = 500.0  # control_rate_hz of config/zmp_balance.yaml
+LATCHED = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
+                     durability=DurabilityPolicy.TRANSIENT_LOCAL)  # foot/fallen
 MOVED = 1e-3 * STEP  # the step "starts" when the ZMP is this far from its rest value (0)
 
 # (interface, servo bandwidth [Hz], servo.lead): the default lead on a 10 Hz servo on both
@@ -115,8 +118,10 @@ def _step_run(launcher, observer, interface, bandwidth, lead):
     keep = (t >= 0.0) & (t <= DURATION)
     t, p = t[keep], p[keep]
     # The 1 kHz stream is there (the observer may lose samples on a loaded machine: the
-    # publishers keep one).
-    assert t.size > 0.5 * DURATION * 1000, t.size
+    # publishers keep one; 2347 of 5000 seen at load 5).
+    if t.size < 0.3 * DURATION * 1000:
+        return [f"the observer saw {t.size} ZMP samples in {DURATION} s"], live, setpoints, \
+            accelerations, diagnostics
 
     # The hand-built loop, on the same time origin: its own first sample MOVED away.
     t_hand, p_hand = hand_response(interface, bandwidth, lead)
@@ -227,6 +232,7 @@ def _mujoco_run(launcher, observer, interface: str, shared: dict, plant_extra: d
     zmp = observer.collect(PointStamped, "zmp/measured")
     setpoints = observer.collect(Float64MultiArray, f"joint_{interface}_command")
     foot = observer.collect(DiagnosticArray, "plant_simulator/diagnostics")
+    fallen = observer.collect(Bool, "foot/fallen", LATCHED)
     bandwidth = shared.get("servo.bandwidth_hz", [20.0])[0]
     plant = launcher.start("plant_simulator", env={"MUJOCO_GL": "egl"}, parameters={
         **shared, "engine": "mujoco", **plant_extra})
@@ -243,11 +249,15 @@ def _mujoco_run(launcher, observer, interface: str, shared: dict, plant_extra: d
         return next((stamp(m) for _, m in items if abs(m.point.x - start) > 2e-3 * STEP), None)
 
     def done(items) -> bool:
+        if any(m.data for m in fallen.messages()):
+            return True  # a fallen robot is no longer simulated: no more samples to wait for
         t_move = moved_at(items)
         return t_move is not None and stamp(items[-1][1]) > t_move + 6.0
 
     # (a starved MuJoCo plant runs slower than real time: 780 samples in 40 s seen at load 8)
     items = zmp.wait_for(done, timeout=90.0, processes=live, what="6 s after the step")
+    if any(m.data for m in fallen.messages()):
+        return ["the robot fell"], live
     t_move = moved_at(items)
     window = [m.point.x for _, m in items if t_move + 5.0 <= stamp(m) <= t_move + 6.0]
     assert len(window) > 50

@@ -144,12 +144,14 @@ def test_a_hip_push_is_recovered_and_a_harder_one_tips_the_foot_and_is_reported(
 
     pushed = time.time()
     push.publish(Float64(data=10.0))  # N*s forward: the offline study recovers up to ~20
-    items = zmp.wait_for(lambda items: stamp(items[-1][1]) > pushed + 3.0, processes=live,
-                         what="3 s after the push")
+    # 4 s: the LQ servo settles in about 3 s; a starved controller on a loaded machine
+    # (load 5) was still 5 mm off at 3 s.
+    items = zmp.wait_for(lambda items: stamp(items[-1][1]) > pushed + 4.0, processes=live,
+                         what="4 s after the push")
     after = [m.point.x for _, m in items if stamp(m) > pushed]
     assert max(after) > 0.02, "the push must move the CoP"
-    assert max(abs(x) for x in after[-200:]) < 0.005, "back near the reference (0) in 3 s"
-    values = foot(topics["foot"].wait_for(lambda items: stamp(items[-1][1]) > pushed + 3.0,
+    assert max(abs(x) for x in after[-200:]) < 0.005, "back near the reference (0) in 4 s"
+    values = foot(topics["foot"].wait_for(lambda items: stamp(items[-1][1]) > pushed + 4.0,
                                           processes=live))
     assert values["fallen"] == "false" and values["pushes"] == "1"
     assert float(values["max_tilt_deg"]) < 0.5 and float(values["max_slip_m"]) < 0.005
