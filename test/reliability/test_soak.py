@@ -1,4 +1,4 @@
-"""A 60 s soak of plant, controller and setpoint at 1 kHz (benchmarks/soak.py runs the 10
+"""A 45 s soak of plant, controller and setpoint at 1 kHz (benchmarks/soak.py runs the 10
 minute version): resident memory flat after warm-up, the missed-period rate not growing."""
 
 from __future__ import annotations
@@ -15,8 +15,10 @@ LEAK_BOUND_KB_PER_MIN = 1024.0
 < 30 kB/min here (allocator noise)."""
 
 
-def test_sixty_seconds_at_one_kilohertz_leave_memory_and_timing_flat(tmp_path):
-    summary = run_soak(60.0, domain_id=ros_harness.RUN_DOMAIN, warmup=12.0, log_dir=tmp_path)
+def test_a_soak_at_one_kilohertz_leaves_memory_and_timing_flat(tmp_path):
+    # 45 s (9 s of warm-up, thirds of 12 s: 12000 periods each) keeps the CI run short; the
+    # 10 minute version is benchmarks/soak.py.
+    summary = run_soak(45.0, domain_id=ros_harness.RUN_DOMAIN, warmup=9.0, log_dir=tmp_path)
     assert all(status == 0 for status in summary["exit_status"].values()), summary
     for name, rss in summary["rss_kb"].items():
         assert rss["slope_kb_per_min"] < LEAK_BOUND_KB_PER_MIN, (name, rss)
