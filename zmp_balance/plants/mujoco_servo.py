@@ -49,12 +49,12 @@ import numpy as np
 
 from zmp_balance.params import ParameterError, PlantConfig
 from zmp_balance.plants.mujoco import MujocoPlant
-from zmp_balance.plants.servo import ServoConfig, _Interpolator
+from zmp_balance.plants.servo import DriveSetpoints, ServoConfig
 
 __all__ = ["MujocoServoPlant"]
 
 
-class MujocoServoPlant(MujocoPlant):
+class MujocoServoPlant(DriveSetpoints, MujocoPlant):
     """MujocoPlant with position or velocity drives; :meth:`command` takes setpoints."""
 
     def __init__(self, config: PlantConfig, servo: ServoConfig, start_time: float = 0.0, *,
@@ -89,11 +89,7 @@ class MujocoServoPlant(MujocoPlant):
             m.dof_damping[:] = 0.0
             m.opt.disableflags &= ~damper_off
         self._drive = (0.0, 0.0)
-        hold = servo.interface == "position"
-        theta1, theta2 = self.state()[:2]
-        self._setpoints = [_Interpolator(theta1 if hold else 0.0, self.time),
-                           _Interpolator(theta2 if hold else 0.0, self.time)]
-        self._last_arrival = -math.inf
+        self._init_setpoints(*self.state()[:2])
 
     def _check_stiffness(self, config: PlantConfig) -> None:
         """A position drive's k_p is explicit: refuse h k_p > k_d (module docstring)."""
@@ -117,38 +113,8 @@ class MujocoServoPlant(MujocoPlant):
     # -- inputs (as ServoJointPlant) -----------------------------------------------------
 
     def command(self, s1: float, s2: float, now: float) -> bool:
-        """A setpoint [joint1, joint2] (rad | rad/s) arriving at ``now``; a non-finite one is
-        rejected (False, counted), the previous stays."""
-        if not (math.isfinite(s1) and math.isfinite(s2)):
-            self.commands_rejected += 1
-            return False
-        cfg = self.servo
-        interval = now - self._last_arrival
-        if cfg.interpolation == "hold" or not math.isfinite(interval):
-            duration = 0.0
-        elif cfg.interpolation_period > 0.0:
-            duration = cfg.interpolation_period
-        else:
-            duration = min(max(interval, self.h), cfg.max_interpolation_time)
-        for interp, value in zip(self._setpoints, (s1, s2), strict=True):
-            interp.retarget(float(value), now, duration)
-        self._last_arrival = now
-        self._last_command = now
-        self.commands += 1
-        return True
-
-    def setpoint(self, at: float | None = None) -> tuple[float, float]:
-        """The setpoints the drives track at ``at`` (default now), timeout included."""
-        at = self.time if at is None else at
-        values = (self._setpoints[0].value(at), self._setpoints[1].value(at))
-        if self.servo.interface == "velocity" and self.timed_out(at):
-            decay = math.exp(-self.config.timeout_damping
-                             * max(0.0, at - self._last_command - self.config.command_timeout))
-            values = (values[0] * decay, values[1] * decay) if math.isfinite(
-                self._last_command) else (0.0, 0.0)
-        return values
-
-    # -- the drives ----------------------------------------------------------------------
+        """A setpoint [joint1, joint2] (rad | rad/s) arriving at ``now`` (DriveSetpoints)."""
+        return self._take_setpoint(s1, s2, now)
 
     def _physics(self, a1: float, a2: float) -> None:
         """One mj_step with the drives' torques, their damping term implicit (see the module

@@ -39,7 +39,9 @@ from dataclasses import dataclass
 from zmp_balance.params import ParameterError, PlantConfig
 from zmp_balance.plants.point_mass import PlantSimulator
 
-__all__ = ["SERVO_INTERFACES", "ServoConfig", "ServoJointPlant", "servo_acceleration"]
+__all__ = [
+    "SERVO_INTERFACES", "DriveSetpoints", "ServoConfig", "ServoJointPlant", "servo_acceleration",
+]
 
 SERVO_INTERFACES = ("acceleration", "velocity", "position")
 
@@ -130,31 +132,29 @@ class _Interpolator:
         self.duration = duration
 
 
-class ServoJointPlant(PlantSimulator):
-    """The two-mass robot of eq. (7) with servo joints; :meth:`command` takes setpoints."""
+class DriveSetpoints:
+    """The two drives' setpoints between arrivals: linear interpolation over the last arrival
+    interval (or ``servo.interpolation_period``), or held; a velocity drive whose commands
+    stopped decays its setpoint to 0 after ``command_timeout``. Shared by the point-mass
+    (:class:`ServoJointPlant`) and MuJoCo (``mujoco_servo.MujocoServoPlant``) servo plants,
+    which provide ``servo``, ``config``, ``h``, ``time``, ``timed_out``, ``commands``,
+    ``commands_rejected`` and ``_last_command``."""
 
-    def __init__(self, config: PlantConfig, servo: ServoConfig | None = None,
-                 start_time: float = 0.0) -> None:
-        super().__init__(config, start_time)
-        self.servo = servo or ServoConfig()
+    servo: ServoConfig
+
+    def _init_setpoints(self, theta1: float, theta2: float) -> None:
         hold = self.servo.interface == "position"
-        self._setpoints = [_Interpolator(self.theta1 if hold else 0.0, self.time),
-                           _Interpolator(self.theta2 if hold else 0.0, self.time)]
+        self._setpoints = [_Interpolator(theta1 if hold else 0.0, self.time),
+                           _Interpolator(theta2 if hold else 0.0, self.time)]
         self._last_arrival = -math.inf
-        omega_max = max(self.servo.omega)
-        self.substeps = max(1, math.ceil(omega_max * self.h / 0.05))
 
-    # -- inputs --------------------------------------------------------------------------
-
-    def command(self, s1: float, s2: float, now: float) -> bool:
-        """A setpoint [joint1, joint2] (rad | rad/s | rad/s², by ``servo.interface``) arriving
-        at ``now``; a non-finite one is rejected (False, counted), the previous stays."""
+    def _take_setpoint(self, s1: float, s2: float, now: float) -> bool:
+        """A setpoint [joint1, joint2] (rad | rad/s) arriving at ``now``; a non-finite one is
+        rejected (False, counted), the previous stays."""
         if not (math.isfinite(s1) and math.isfinite(s2)):
             self.commands_rejected += 1
             return False
         cfg = self.servo
-        if self.servo.interface == "acceleration":
-            return super().command(s1, s2, now)
         interval = now - self._last_arrival
         if cfg.interpolation == "hold" or not math.isfinite(interval):
             duration = 0.0
@@ -181,7 +181,26 @@ class ServoJointPlant(PlantSimulator):
                 self._last_command) else (0.0, 0.0)
         return values
 
-    # -- time ----------------------------------------------------------------------------
+
+class ServoJointPlant(DriveSetpoints, PlantSimulator):
+    """The two-mass robot of eq. (7) with servo joints; :meth:`command` takes setpoints."""
+
+    def __init__(self, config: PlantConfig, servo: ServoConfig | None = None,
+                 start_time: float = 0.0) -> None:
+        super().__init__(config, start_time)
+        self.servo = servo or ServoConfig()
+        self._init_setpoints(self.theta1, self.theta2)
+        omega_max = max(self.servo.omega)
+        self.substeps = max(1, math.ceil(omega_max * self.h / 0.05))
+
+    # -- inputs --------------------------------------------------------------------------
+
+    def command(self, s1: float, s2: float, now: float) -> bool:
+        """A setpoint [joint1, joint2] (rad | rad/s | rad/s², by ``servo.interface``) arriving
+        at ``now``; a non-finite one is rejected (False, counted), the previous stays."""
+        if self.servo.interface == "acceleration" and math.isfinite(s1) and math.isfinite(s2):
+            return PlantSimulator.command(self, s1, s2, now)
+        return self._take_setpoint(s1, s2, now)
 
     def joint_accelerations(self, theta1: float, theta2: float, dtheta1: float,
                             dtheta2: float, s1: float, s2: float) -> tuple[float, float]:
