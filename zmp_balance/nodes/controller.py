@@ -131,15 +131,33 @@ def point_stamped_x(raw: bytes) -> float:
     a core off the controller at 1 kHz (docs/performance.md). ValueError for any other
     encoding or a short buffer: the caller then deserializes the message.
     """
+    little, offset = _point_offset(raw)
+    return _CDR_FLOAT64[little].unpack_from(raw, offset)[0]
+
+
+def _header_end(raw: bytes) -> tuple[int, int]:
+    """(byte order, offset just past header.frame_id's bytes) of a plain CDR stamped message;
+    ValueError for another encoding."""
     if len(raw) < 16 or raw[0] != 0 or raw[1] > 1:
         raise ValueError("not a plain CDR buffer")
     little = raw[1]
     (length,) = _CDR_UINT32[little].unpack_from(raw, 12)
-    offset = 16 + length
-    offset += -(offset - 4) % 8
+    return little, 16 + length
+
+
+def _aligned(offset: int) -> int:
+    """``offset`` rounded up to a float64 boundary (counted from the end of the 4-byte
+    encapsulation header)."""
+    return offset + (-(offset - 4) % 8)
+
+
+def _point_offset(raw: bytes) -> tuple[int, int]:
+    """(byte order, offset of point.x) of a serialized PointStamped; ValueError if short."""
+    little, end = _header_end(raw)
+    offset = _aligned(end)
     if offset + 24 > len(raw):
         raise ValueError("buffer too short for a PointStamped")
-    return _CDR_FLOAT64[little].unpack_from(raw, offset)[0]
+    return little, offset
 
 
 _CDR_XY = {0: struct.Struct(">2d"), 1: struct.Struct("<2d")}
@@ -148,14 +166,7 @@ _CDR_XY = {0: struct.Struct(">2d"), 1: struct.Struct("<2d")}
 def point_stamped_xy(raw: bytes) -> tuple[float, float]:
     """(point.x, point.y) of a serialized PointStamped, read in place (the layout of
     :func:`point_stamped_x`); ValueError as there."""
-    if len(raw) < 16 or raw[0] != 0 or raw[1] > 1:
-        raise ValueError("not a plain CDR buffer")
-    little = raw[1]
-    (length,) = _CDR_UINT32[little].unpack_from(raw, 12)
-    offset = 16 + length
-    offset += -(offset - 4) % 8
-    if offset + 24 > len(raw):
-        raise ValueError("buffer too short for a PointStamped")
+    little, offset = _point_offset(raw)
     return _CDR_XY[little].unpack_from(raw, offset)
 
 
@@ -180,16 +191,12 @@ def wrench_stamped_fields(raw: bytes) -> tuple[int, int, str, tuple[float, ...]]
     geometry_msgs/WrenchStamped, read in place (the layout of :func:`point_stamped_x`, with
     six float64 after the header). ValueError for another encoding, a short buffer or a
     frame_id that is not NUL-terminated UTF-8: the caller then deserializes the message."""
-    if len(raw) < 16 or raw[0] != 0 or raw[1] > 1:
-        raise ValueError("not a plain CDR buffer")
-    little = raw[1]
+    little, offset = _header_end(raw)
     sec, nanosec = _CDR_STAMP[little].unpack_from(raw, 4)
-    (length,) = _CDR_UINT32[little].unpack_from(raw, 12)
-    offset = 16 + length
-    if length == 0 or offset > len(raw) or raw[offset - 1] != 0:
+    if offset == 16 or offset > len(raw) or raw[offset - 1] != 0:
         raise ValueError("bad frame_id string")
     frame_id = raw[16:offset - 1].decode()
-    offset += -(offset - 4) % 8
+    offset = _aligned(offset)
     if offset + 48 > len(raw):
         raise ValueError("buffer too short for a WrenchStamped")
     return sec, nanosec, frame_id, _CDR_SIX[little].unpack_from(raw, offset)
