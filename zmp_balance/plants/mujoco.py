@@ -430,6 +430,18 @@ def _mass_address(model: mujoco.MjModel, row: int, column: int) -> int:
     raise ValueError(f"no entry M[{row}, {column}] in the model's sparse mass matrix")
 
 
+def _with_noise(gauss, cfg: PlantConfig, theta1: float, theta2: float, dtheta1: float,
+                dtheta2: float, zmp: float) -> tuple[float, float, float, float, float]:
+    """The sample with ``cfg``'s sensor noise added, drawn in this order (a seeded run
+    repeats): both angles, both rates, the ZMP; a zero std draws nothing."""
+    sp, sv, sz = cfg.joint_position_std, cfg.joint_velocity_std, cfg.zmp_std
+    theta1 += gauss(0.0, sp) if sp else 0.0
+    theta2 += gauss(0.0, sp) if sp else 0.0
+    dtheta1 += gauss(0.0, sv) if sv else 0.0
+    dtheta2 += gauss(0.0, sv) if sv else 0.0
+    return theta1, theta2, dtheta1, dtheta2, zmp + (gauss(0.0, sz) if sz else 0.0)
+
+
 class MujocoPlant(PlantEngine):
     """The two-link robot as rigid bodies in MuJoCo, its foot free on the floor."""
 
@@ -736,15 +748,8 @@ class MujocoPlant(PlantEngine):
             edge = True
         foot = FootState(tilt=self._tilt, slip=self._slip, in_contact=in_contact,
                          fallen=self.fallen)
-        if self._noisy:
-            gauss = self._rng.gauss
-            sp, sv, sz = cfg.joint_position_std, cfg.joint_velocity_std, cfg.zmp_std
-            theta1 += gauss(0.0, sp) if sp else 0.0
-            theta2 += gauss(0.0, sp) if sp else 0.0
-            dtheta1 += gauss(0.0, sv) if sv else 0.0
-            dtheta2 += gauss(0.0, sv) if sv else 0.0
-            zmp = p + (gauss(0.0, sz) if sz else 0.0)
-        else:
-            zmp = p
+        theta1, theta2, dtheta1, dtheta2, zmp = (
+            _with_noise(self._rng.gauss, cfg, theta1, theta2, dtheta1, dtheta2, p)
+            if self._noisy else (theta1, theta2, dtheta1, dtheta2, p))
         return PlantSample(theta1, theta2, dtheta1, dtheta2, zmp, p, edge,
                            not self.timed_out(), self._force, self._torque, foot)

@@ -50,6 +50,7 @@ from zmp_balance.plants.mujoco import (
     _DIVERGENCE_WARNINGS,
     CONTACT_FORCE,
     MujocoPlant,
+    _with_noise,
     robot_mjcf,
 )
 
@@ -252,16 +253,9 @@ class MujocoPlanesPlant(MujocoPlant):
         phi1, phi2, dphi1, dphi2 = self.lateral_state()
         y = self._cop_y
         lateral = self._lateral_config
-        if self._noisy:
-            gauss = self._rng.gauss
-            sp, sv, sz = lateral.joint_position_std, lateral.joint_velocity_std, lateral.zmp_std
-            phi1 += gauss(0.0, sp) if sp else 0.0
-            phi2 += gauss(0.0, sp) if sp else 0.0
-            dphi1 += gauss(0.0, sv) if sv else 0.0
-            dphi2 += gauss(0.0, sv) if sv else 0.0
-            self.zmp_y = y + (gauss(0.0, sz) if sz else 0.0)
-        else:
-            self.zmp_y = y
+        phi1, phi2, dphi1, dphi2, self.zmp_y = (
+            _with_noise(self._rng.gauss, lateral, phi1, phi2, dphi1, dphi2, y)
+            if self._noisy else (phi1, phi2, dphi1, dphi2, y))
         self.zmp_y_true = y
         low, high = -lateral.support_interval[1], -lateral.support_interval[0]
         shift = self._foot_xpos.item(1) - self._origin_y
