@@ -37,7 +37,7 @@ from zmp_balance.analysis.comparison import physics_rate_for
 from zmp_balance.analysis.simulation import Reference, simulate_sampled
 from zmp_balance.control.design import two_mass_servo_design
 from zmp_balance.control.law import ServoController
-from zmp_balance.params import RobotParameters
+from zmp_balance.control.model import RobotParameters
 
 TARGETS = {"design_continuous": 5e-3, "design_discrete": 5e-3, "law_step": 5e-6,
            "sim_10s_1khz": 0.2}

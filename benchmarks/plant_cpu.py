@@ -178,8 +178,8 @@ def tick_time(engine: str, rate: float, calls: int = 20_000) -> dict:
     """Mean and median of the plant node's timer callback [µs], in-process."""
     import rclpy
 
+    from zmp_balance.config.schema import SCHEMA_BY_NAME  # noqa: F401  (the schema must import)
     from zmp_balance.nodes.plant_simulator import PlantSimulatorNode
-    from zmp_balance.params import SCHEMA_BY_NAME  # noqa: F401  (the schema must import)
 
     context = rclpy.Context()
     rclpy.init(context=context, args=["--ros-args", "-p", f"engine:={engine}",

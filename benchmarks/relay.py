@@ -24,7 +24,7 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 
 from zmp_balance.nodes.common import COMMAND_QOS, SENSOR_SUBSCRIBE_QOS, run
-from zmp_balance.nodes.controller import point_stamped_x
+from zmp_balance.nodes.wire import point_stamped_x
 
 __all__ = ["RelayNode", "main"]
 

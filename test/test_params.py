@@ -7,15 +7,12 @@ import math
 import numpy as np
 import pytest
 
-from zmp_balance.params import (
-    SCHEMA,
-    ControllerConfig,
-    LqWeights,
-    ParameterError,
-    RobotParameters,
-    load_parameter_file,
-    parse_weight_matrix,
-)
+from zmp_balance.config import controller_config, plant_config
+from zmp_balance.config.files import load_parameter_file
+from zmp_balance.config.schema import SCHEMA
+from zmp_balance.control.design import LqWeights, parse_weight_matrix
+from zmp_balance.control.model import RobotParameters
+from zmp_balance.errors import ParameterError
 
 
 def _error(call, *args, **kwargs) -> ParameterError:
@@ -32,8 +29,8 @@ def test_defaults_are_the_papers():
     assert w.W == 1000.0
     assert np.diag(w.Q_tilde).tolist() == [1.0, 1.0, 0.01, 0.01, 5000.0, 1.0]
     assert np.diag(w.R_tilde).tolist() == [1.0, 0.01]
-    config = ControllerConfig.from_parameters({})
-    assert config.robot == robot and config.weights == w
+    config = controller_config({})
+    assert config.sagittal.robot == robot and config.sagittal.weights == w
 
 
 @pytest.mark.parametrize(("field", "value"), [
@@ -53,14 +50,14 @@ def test_robot_parameters_reject_bad_values(field, value):
     ("allow_l2_zero", "yes"), ("state_timeout", 0.0), ("joint_names", ["a", "a"]),
 ])
 def test_controller_config_rejects_bad_values(key, value):
-    assert _error(ControllerConfig.from_parameters, {key: value}).name == key
+    assert _error(controller_config, {key: value}).name == key
 
 
 def test_l2_zero_needs_the_override():
-    error = _error(ControllerConfig.from_parameters, {"robot.l2": 0.0})
+    error = _error(controller_config, {"robot.l2": 0.0})
     assert error.name == "robot.l2" and "allow_l2_zero" in str(error)
-    config = ControllerConfig.from_parameters({"robot.l2": 0.0, "allow_l2_zero": True})
-    assert config.robot.l2 == 0.0
+    config = controller_config({"robot.l2": 0.0, "allow_l2_zero": True})
+    assert config.sagittal.robot.l2 == 0.0
 
 
 @pytest.mark.parametrize(("value", "rule"), [
@@ -71,7 +68,7 @@ def test_l2_zero_needs_the_override():
     ([1.0, math.nan, 1.0, 1.0, 1.0, 1.0], "finite"),
 ])
 def test_q_tilde_rules(value, rule):
-    error = _error(ControllerConfig.from_parameters, {"weights.Q_tilde": value})
+    error = _error(controller_config, {"weights.Q_tilde": value})
     assert error.name == "weights.Q_tilde" and rule in str(error)
 
 
@@ -84,13 +81,13 @@ def test_weight_matrix_layouts():
         == "weights.R_tilde"
     assert "positive definite" in str(_error(parse_weight_matrix, "r", [1.0, 0.0], 2,
                                              positive_definite=True))
-    assert _error(ControllerConfig.from_parameters, {"weights.W": -1.0}).name == "weights.W"
+    assert _error(controller_config, {"weights.W": -1.0}).name == "weights.W"
 
 
 def test_unknown_key_is_named_with_a_hint():
-    error = _error(ControllerConfig.from_parameters, {"robot.mass1": 3.0})
+    error = _error(controller_config, {"robot.mass1": 3.0})
     assert error.name == "robot.mass1" and "unknown parameter" in str(error)
-    hint = _error(ControllerConfig.from_parameters, {"m1": 3.0})
+    hint = _error(controller_config, {"m1": 3.0})
     assert "robot.m1" in str(hint)
 
 
@@ -119,8 +116,9 @@ plant_simulator:
 """)
     values = load_parameter_file(path, "controller")
     assert values == {"robot.m1": 20.0, "robot.m2": 45.0, "weights.W": 500.0}
-    config = ControllerConfig.from_parameters(values)
-    assert (config.robot.m1, config.robot.m2, config.weights.W) == (20.0, 45.0, 500.0)
+    config = controller_config(values)
+    plane = config.sagittal
+    assert (plane.robot.m1, plane.robot.m2, plane.weights.W) == (20.0, 45.0, 500.0)
 
 
 @pytest.mark.parametrize(("text", "name", "rule"), [
@@ -158,21 +156,21 @@ def test_schema_is_consistent():
 
 
 def test_balance_mode_defaults_to_the_lq_servo_and_mpc_needs_the_discrete_design():
-    config = ControllerConfig.from_parameters({})
+    config = controller_config({})
     assert config.balance_mode == "lq"
-    assert ControllerConfig.from_parameters({"balance_mode": "mpc"}).balance_mode == "mpc"
-    error = _error(ControllerConfig.from_parameters,
+    assert controller_config({"balance_mode": "mpc"}).balance_mode == "mpc"
+    error = _error(controller_config,
                    {"balance_mode": "mpc", "design": "continuous"})
     assert error.name == "balance_mode" and "design: discrete" in str(error)
-    assert _error(ControllerConfig.from_parameters, {"balance_mode": "qp"}).name == "balance_mode"
+    assert _error(controller_config, {"balance_mode": "qp"}).name == "balance_mode"
 
 
-def test_mpc_defaults_are_the_cores():
-    from zmp_balance.control.mpc import DEFAULT_BLOCKS, DEFAULT_HORIZON
-
-    options = ControllerConfig.from_parameters({"balance_mode": "mpc"}).mpc
-    assert options.blocks == DEFAULT_BLOCKS and options.horizon == DEFAULT_HORIZON
-    assert options.joint_bounds == (-0.3, 0.3, -0.7, 0.5)
+def test_mpc_defaults():
+    config = controller_config({"balance_mode": "mpc"})
+    options = config.mpc
+    assert options.blocks == (0.002, 0.004, 0.008, 0.016, 0.03, 0.05, 0.08, 0.12, 0.2, 0.3)
+    assert options.horizon == 1.2
+    assert config.sagittal.mpc_joint_bounds == (-0.3, 0.3, -0.7, 0.5)
     assert (options.zmp_margin, options.time_budget, options.slack_weight) == (0.005, 0.25, 1e4)
     assert options.inject_failure_every == 0
 
@@ -194,28 +192,27 @@ def test_mpc_defaults_are_the_cores():
     ("mpc.inject_failure_every", 1.5, "integer >= 0"),
 ])
 def test_mpc_options_reject_bad_values_in_one_line(key, value, rule):
-    error = _error(ControllerConfig.from_parameters, {"balance_mode": "mpc", key: value})
+    error = _error(controller_config, {"balance_mode": "mpc", key: value})
     assert error.name == key and rule in str(error), str(error)
 
 
 def test_the_margin_rule_binds_only_in_mpc_mode_and_follows_reference_margin():
     # lq: mpc.* is not used, only checked on its own.
-    assert ControllerConfig.from_parameters({"mpc.zmp_margin": 0.01}).mpc.zmp_margin == 0.01
+    assert controller_config({"mpc.zmp_margin": 0.01}).mpc.zmp_margin == 0.01
     # mpc: reference_margin 0.02 allows up to 0.018.
-    config = ControllerConfig.from_parameters({"balance_mode": "mpc", "reference_margin": 0.02,
+    config = controller_config({"balance_mode": "mpc", "reference_margin": 0.02,
                                                "mpc.zmp_margin": 0.018})
     assert config.mpc.zmp_margin == 0.018
-    error = _error(ControllerConfig.from_parameters, {"balance_mode": "mpc",
+    error = _error(controller_config, {"balance_mode": "mpc",
                                                       "reference_margin": 0.005})
     assert "0.003 m" in str(error)
 
 
 def test_point_mass_tipping_is_a_point_mass_option():
-    from zmp_balance.params import PlantConfig
 
-    assert PlantConfig.from_parameters({}).tipping is False
-    assert PlantConfig.from_parameters({"point_mass.tipping": True}).tipping is True
+    assert plant_config({}).tipping is False
+    assert plant_config({"point_mass.tipping": True}).tipping is True
     for overrides in ({"point_mass.tipping": "yes"},
                       {"point_mass.tipping": True, "engine": "mujoco"},
                       {"point_mass.tipping": True, "zmp_model": "linear"}):
-        assert _error(PlantConfig.from_parameters, overrides).name == "point_mass.tipping"
+        assert _error(plant_config, overrides).name == "point_mass.tipping"

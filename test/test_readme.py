@@ -5,7 +5,7 @@ from __future__ import annotations
 import re
 from pathlib import Path
 
-from zmp_balance.params import markdown_table
+from zmp_balance.config.readme import markdown_table
 
 ROOT = Path(__file__).resolve().parents[1]
 README = (ROOT / "README.md").read_text()
@@ -15,7 +15,7 @@ def test_parameter_table_matches_the_schema() -> None:
     start = README.index("<!-- parameter table")
     end = README.index("<!-- end parameter table -->")
     table = README[start:end].split("\n", 1)[1].strip()
-    assert table == markdown_table(), "run `python -m zmp_balance.params` and paste the table"
+    assert table == markdown_table(), "run `python -m zmp_balance.config.readme --update-readme`"
 
 
 def test_images_exist() -> None:

@@ -15,8 +15,7 @@ import numpy as np
 import pytest
 
 from zmp_balance.analysis.cli import main
-from zmp_balance.control.design import two_mass_servo_design
-from zmp_balance.params import LqWeights
+from zmp_balance.control.design import LqWeights, two_mass_servo_design
 
 REPO = Path(__file__).resolve().parents[2]
 

@@ -21,9 +21,8 @@ from zmp_balance.analysis.comparison import (
     undershoot_lower_bound,
 )
 from zmp_balance.analysis.simulation import simulate_linear
-from zmp_balance.control.design import two_mass_servo_design
-from zmp_balance.control.model import two_mass_output_matrices
-from zmp_balance.params import LqWeights, RobotParameters
+from zmp_balance.control.design import LqWeights, two_mass_servo_design
+from zmp_balance.control.model import RobotParameters, two_mass_output_matrices
 
 ROBOT = RobotParameters()
 Q = math.sqrt(ROBOT.g / ROBOT.l1)

@@ -14,7 +14,8 @@ import numpy as np
 import pytest
 
 from zmp_balance.analysis.fit import Bodies, FitError, fit_model, rigid_body_coefficients
-from zmp_balance.params import ControllerConfig, PlantConfig, load_parameter_file
+from zmp_balance.config import controller_config, plant_config
+from zmp_balance.config.files import load_parameter_file
 from zmp_balance.plants.mujoco import SPHERE_RADII, robot_mjcf
 
 REPO = Path(__file__).resolve().parents[2]
@@ -29,7 +30,7 @@ def run_cli(*args: str) -> subprocess.CompletedProcess:
 
 
 def generated(tmp_path: Path, m1=25.3, m2=41.7, l1=0.87, l2=0.43, rods=False) -> Path:
-    config = PlantConfig.from_parameters({"robot.m1": m1, "robot.m2": m2, "robot.l1": l1,
+    config = plant_config({"robot.m1": m1, "robot.m2": m2, "robot.l1": l1,
                                           "robot.l2": l2})
     path = tmp_path / "generated.xml"
     path.write_text(robot_mjcf(config, mass_distribution="rods" if rods else "spheres"))
@@ -230,9 +231,10 @@ def test_the_printed_yaml_is_a_controller_parameter_file(tmp_path):
     params = tmp_path / "fitted.yaml"
     params.write_text(result.stdout)
     values = load_parameter_file(params, "controller")
-    config = ControllerConfig.from_parameters(values)
-    assert (config.robot.m1, config.robot.m2, config.robot.l1, config.robot.l2) == \
-        pytest.approx((25.3, 41.7, 0.87, 0.43), abs=TOL)
+    config = controller_config(values)
+    robot = config.sagittal.robot
+    assert (robot.m1, robot.m2, robot.l1, robot.l2) == pytest.approx((25.3, 41.7, 0.87, 0.43),
+                                                                     abs=TOL)
     assert config.joint_names == ("ankle_pitch", "waist_pitch")
     assert all(isinstance(values[f"robot.{k}"], float) for k in ("m1", "m2", "l1", "l2", "g"))
 
@@ -246,13 +248,13 @@ def test_the_lateral_fit_is_the_controllers_lateral_plane(tmp_path):
     assert result.returncode == 0, result.stderr
     params = tmp_path / "fitted.yaml"
     params.write_text(result.stdout)
-    config = ControllerConfig.from_parameters(load_parameter_file(params, "controller"))
+    config = controller_config(load_parameter_file(params, "controller"))
     import json
 
     fitted = json.loads(run_cli(*args, "--json").stdout)["planes"]["lateral"]["robot"]
-    assert config.planes == ("sagittal", "lateral") and config.lateral is not None
-    assert config.lateral.joint_names == ("ankle_roll", "waist_roll")
-    lateral = config.lateral.robot
+    assert config.plane_names == ("sagittal", "lateral")
+    assert config.planes[1].joints.names == ("ankle_roll", "waist_roll")
+    lateral = config.planes[1].robot
     assert (lateral.m1, lateral.m2, lateral.l1, lateral.l2) == pytest.approx(
         tuple(fitted[k] for k in ("m1", "m2", "l1", "l2")), abs=1e-12)
     assert lateral.m2 == pytest.approx(30.0)
@@ -304,7 +306,7 @@ def test_missing_or_unreadable_model_exits_2(tmp_path):
     assert "MuJoCo cannot load" in broken.stderr
     with pytest.raises(FitError, match="not a hinge"):
         generated_free = tmp_path / "g.xml"
-        generated_free.write_text(robot_mjcf(PlantConfig.from_parameters({})))
+        generated_free.write_text(robot_mjcf(plant_config({})))
         fit_model(generated_free, "foot_free", "waist_pitch")
 
 
@@ -334,9 +336,9 @@ def test_the_fitted_parameters_control_the_rods_robot_better_than_the_papers(tmp
     # mismatch). The controller designed for the fitted model settles; the one designed for the
     # paper's point masses is still outside the 2 % band after 5 s (9.2 s in docs/mujoco.md).
     from zmp_balance.analysis.rigid_body import closed_loop, controller_design, mujoco_factory
-    from zmp_balance.params import RobotParameters
+    from zmp_balance.control.model import RobotParameters
 
-    config = PlantConfig.from_parameters({})
+    config = plant_config({})
     path = tmp_path / "rods.xml"
     path.write_text(robot_mjcf(config, mass_distribution="rods"))
     fitted = fit_model(path, "ankle_pitch", "waist_pitch").sagittal.robot

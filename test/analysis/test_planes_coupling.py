@@ -9,11 +9,11 @@ import numpy as np
 import pytest
 
 from zmp_balance.analysis.planes import coupled_run, coupled_zmp, coupling_cost, decoupled_run
-from zmp_balance.control.model import nonlinear_zmp
-from zmp_balance.params import ControllerConfig, RobotParameters
+from zmp_balance.config import controller_config
+from zmp_balance.control.model import RobotParameters, nonlinear_zmp
 
 ROBOT = RobotParameters()
-BOTH = ControllerConfig.from_parameters({"planes": ["sagittal", "lateral"]})
+BOTH = controller_config({"planes": ["sagittal", "lateral"]})
 
 
 def test_at_rest_the_zmp_is_the_centre_of_mass_of_the_rolled_then_pitched_links():

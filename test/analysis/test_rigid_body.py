@@ -18,8 +18,8 @@ from zmp_balance.analysis.rigid_body import (
     recovered,
 )
 from zmp_balance.analysis.simulation import DEFAULT_STEP, simulate_sampled
+from zmp_balance.config import controller_config, plant_config
 from zmp_balance.control.reference import ReferenceProfile
-from zmp_balance.params import ControllerConfig, PlantConfig
 from zmp_balance.plants.base import FootState, PlantDivergedError, PlantEngine, PlantSample
 from zmp_balance.plants.point_mass import PlantSimulator
 
@@ -28,20 +28,20 @@ STAND = ReferenceProfile("constant", value=0.0)
 
 
 def mujoco_plant():
-    return mujoco_factory(PlantConfig.from_parameters({"engine": "mujoco"}))()
+    return mujoco_factory(plant_config({"engine": "mujoco"}))()
 
 
 def test_the_design_is_the_controller_nodes():
-    config = ControllerConfig.from_parameters({})
-    from zmp_balance.nodes.controller import design_for  # the node's own (imports rclpy types)
+    config = controller_config({})
+    from zmp_balance.control.controller import design_for
 
     assert np.array_equal(controller_design(config).K, design_for(config).K)
 
 
 def test_the_point_mass_engine_in_the_loop_reproduces_simulate_sampled():
-    plant = PlantSimulator(PlantConfig.from_parameters({}))
+    plant = PlantSimulator(plant_config({}))
     run = closed_loop(plant, DESIGN, DEFAULT_STEP, 4.0)
-    reference = simulate_sampled(DESIGN, ControllerConfig.from_parameters({}).robot,
+    reference = simulate_sampled(DESIGN, controller_config({}).sagittal.robot,
                                  DEFAULT_STEP, duration=4.0, rate_hz=500.0,
                                  limits=(10.0, 30.0))
     # simulate_sampled logs every physics step (1 kHz), closed_loop every control step.
@@ -62,7 +62,7 @@ def test_the_default_mujoco_robot_tracks_the_step_with_the_foot_flat_and_in_plac
     assert run.slip.max() < 5e-3
     # The point masses' loop and the rigid bodies' agree to what the spheres' inertia and
     # the light foot shift (docs/mujoco.md): rise within 2 %, undershoot within 1 mm.
-    point_mass = closed_loop(PlantSimulator(PlantConfig.from_parameters({})), DESIGN,
+    point_mass = closed_loop(PlantSimulator(plant_config({})), DESIGN,
                              DEFAULT_STEP, 6.0).metrics
     assert m.rise_time == pytest.approx(point_mass.rise_time, rel=0.02)
     assert m.undershoot == pytest.approx(point_mass.undershoot, abs=1e-3)
@@ -82,7 +82,7 @@ class _Threshold(PlantEngine):
     """A fake engine that falls when pushed harder than ``limit`` N·s (bisection check)."""
 
     def __init__(self, limit: float) -> None:
-        super().__init__(PlantConfig.from_parameters({}))
+        super().__init__(plant_config({}))
         self.limit = limit
         self.down = False
 
@@ -141,7 +141,7 @@ def test_an_ankle_push_past_the_toe_tips_the_free_foot_but_not_the_bolted_one():
     # bolted-down point-mass foot does not care, the free MuJoCo foot tips. (The default
     # push.impulse, 0.2 rad/s, is right at the free foot's limit: docs/mujoco.md.)
     impulse = (0.3, 0.0)
-    bolted = closed_loop(PlantSimulator(PlantConfig.from_parameters({})), DESIGN, STAND, 4.5,
+    bolted = closed_loop(PlantSimulator(plant_config({})), DESIGN, STAND, 4.5,
                          pushes=[Push(0.5, joints=impulse)])
     assert recovered(bolted) and bolted.p.max() > 0.4
     free = closed_loop(mujoco_plant(), DESIGN, STAND, 4.5, pushes=[Push(0.5, joints=impulse)])

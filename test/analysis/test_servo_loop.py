@@ -11,7 +11,7 @@ import pytest
 from zmp_balance.analysis.servo import simulate_servo_loop
 from zmp_balance.analysis.simulation import simulate_sampled
 from zmp_balance.control.design import two_mass_servo_design
-from zmp_balance.params import RobotParameters
+from zmp_balance.control.model import RobotParameters
 
 
 @pytest.mark.parametrize("design", ["paper", "servo_inverse", "servo_aware"])

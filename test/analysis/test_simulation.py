@@ -17,8 +17,7 @@ from zmp_balance.analysis.simulation import (
     step_metrics,
 )
 from zmp_balance.control.design import two_mass_servo_design
-from zmp_balance.control.model import linear_zmp
-from zmp_balance.params import RobotParameters
+from zmp_balance.control.model import RobotParameters, linear_zmp
 
 ROBOT = RobotParameters()
 DT = 1e-3  # simulate_linear's default output grid [s]

@@ -15,7 +15,7 @@ from zmp_balance.analysis.support import (
     push_run,
     reference_run,
 )
-from zmp_balance.params import RobotParameters
+from zmp_balance.control.model import RobotParameters
 
 ROBOT = RobotParameters()
 

@@ -18,9 +18,8 @@ from zmp_balance.analysis.zeros import (
     transmission_zeros,
     zero_case_table,
 )
-from zmp_balance.control.model import LinearSystem, one_mass_model, two_mass_model
+from zmp_balance.control.model import LinearSystem, RobotParameters, one_mass_model, two_mass_model
 from zmp_balance.control.model import two_mass_output_matrices as output_matrices
-from zmp_balance.params import RobotParameters
 
 
 def _random_robots(count: int, seed: int, l2_zero: bool = False) -> list[RobotParameters]:

@@ -8,12 +8,13 @@ import math
 import random
 
 import pytest
+from support.one_plane import OnePlane
 
+from zmp_balance.config import controller_config, plant_config
 from zmp_balance.control.command_output import TOPICS, CommandOutput
 from zmp_balance.control.design import two_mass_servo_design
 from zmp_balance.control.law import ServoController
-from zmp_balance.control.supervisor import Mode, Supervisor
-from zmp_balance.params import ControllerConfig
+from zmp_balance.control.supervisor import Mode
 
 NAMES = ["ankle_pitch", "waist_pitch"]
 DT = 1.0 / 500.0
@@ -21,8 +22,8 @@ GAIN = two_mass_servo_design(rate_hz=500.0).K
 
 
 def _loop(**values):
-    config = ControllerConfig.from_parameters({"servo.lead": False, **values})
-    sup = Supervisor(config, ServoController(GAIN, config.acceleration_limits))
+    config = controller_config({"servo.lead": False, **values})
+    sup = OnePlane(config, ServoController(GAIN, config.sagittal.acceleration_limits))
     return sup, CommandOutput(config)
 
 
@@ -37,9 +38,9 @@ def _tick(sup, out, t, joints=None, zmp=0.0):
 def test_acceleration_passes_the_command_through_untouched():
     sup, out = _loop()
     assert out.topic == TOPICS["acceleration"] == "joint_acceleration_command"
-    assert out.integrator is None and out.diagnostics() == {}
+    assert out.planes[0].integrator is None and out.diagnostics() == {}
     command = (1.25, -3.5)
-    assert out.output(command, sup, 0.0) is command
+    assert out.output(command, sup, 0.0) == list(command)
 
 
 @pytest.mark.parametrize("interface", ["velocity", "position"])
@@ -75,8 +76,8 @@ def _through_safe_mode(joint_after, lead=False):
         sent.append(values)
         t += DT
     assert sup.mode is Mode.SAFE
-    r_before = list(out.integrator.position)
-    w_before = list(out.integrator.velocity)
+    r_before = list(out.planes[0].integrator.position)
+    w_before = list(out.planes[0].integrator.velocity)
     u, values = _tick(sup, out, t, (joint_after, 0.0, 0.0, 0.0), zmp=0.0)
     assert sup.mode is Mode.RESUMING
     return out, sent, r_before, w_before, u, values
@@ -88,14 +89,14 @@ def test_a_resume_continues_the_position_setpoint_from_the_last_one():
     for j in range(2):  # r⁺ = r + dt w + dt²/2 a, without the leak
         assert values[j] == pytest.approx(r[j] + DT * w[j] + 0.5 * DT * DT * u[j], abs=1e-15)
     assert abs(values[0] - sent[-1][0]) < 1e-6  # the joint's 0.01 rad is not in the setpoint
-    assert out.resyncs == 0 and out.integrator.counters.reinitialised == 1
+    assert out.planes[0].resyncs == 0 and out.planes[0].integrator.counters.reinitialised == 1
 
 
 def test_a_resume_far_from_the_setpoint_restarts_from_the_measured_joints():
     # 0.2 rad away: not a drive tracking its setpoint but a robot that restarted.
     out, _, _, _, u, values = _through_safe_mode(0.2)
     assert values[0] == pytest.approx(0.2 + 0.5 * DT * DT * u[0], abs=1e-15)
-    assert out.resyncs == 1 and out.integrator.counters.reinitialised == 2
+    assert out.planes[0].resyncs == 1 and out.planes[0].integrator.counters.reinitialised == 2
 
 
 def test_the_lead_is_continuous_across_the_resume():
@@ -135,24 +136,23 @@ def test_garbage_never_takes_a_setpoint_outside_its_limits(interface):
                 low = -high
             assert low <= x <= high, (k, values)
         t += rng.choice([DT, DT, 0.0, 0.05, 0.3])
-    assert out.clipped_commands > 0 and out.unsafe == 0
+    assert out.planes[0].clipped_commands > 0 and out.planes[0].unsafe == 0
 
 
 
 def test_the_plant_engine_follows_command_interface():
     from zmp_balance.nodes.plant_simulator import make_engine
-    from zmp_balance.params import PlantConfig
     from zmp_balance.plants.point_mass import PlantSimulator
     from zmp_balance.plants.servo import ServoJointPlant
 
-    servo = make_engine(PlantConfig.from_parameters({"command_interface": "velocity"}), 0.0)
+    servo = make_engine(plant_config({"command_interface": "velocity"}), 0.0)
     assert isinstance(servo, ServoJointPlant) and servo.servo.interface == "velocity"
-    plain = make_engine(PlantConfig.from_parameters({}), 0.0)
+    plain = make_engine(plant_config({}), 0.0)
     assert type(plain) is PlantSimulator
     pytest.importorskip("mujoco")
     from zmp_balance.plants.mujoco_servo import MujocoServoPlant
 
-    drives = make_engine(PlantConfig.from_parameters({"engine": "mujoco",
+    drives = make_engine(plant_config({"engine": "mujoco",
                                                       "command_interface": "position"}), 0.0)
     assert isinstance(drives, MujocoServoPlant) and drives.servo.interface == "position"
 
@@ -169,7 +169,7 @@ def test_the_last_check_holds_the_previous_value_inside_the_limits():
             from zmp_balance.control.interfaces import Setpoint
             return Setpoint("position", (math.nan, 5.0), False)
 
-    out.integrator = Broken()
+    out.planes[0].integrator = Broken()
     _tick(sup, out, 0.0, (0.2, -0.5, 0.0, 0.0))
     values = out.output((0.0, 0.0), sup, 0.002)
-    assert values == (0.1, -0.2) and out.unsafe == 2
+    assert values == [0.1, -0.2] and out.planes[0].unsafe == 2

@@ -11,14 +11,14 @@ import scipy.linalg
 
 from zmp_balance.control.design import (
     LqDesignError,
+    LqWeights,
     augment_servo,
     one_mass_servo_design,
     output_weighted_cost,
     riccati_residual,
     two_mass_servo_design,
 )
-from zmp_balance.control.model import two_mass_model, two_mass_output_matrices
-from zmp_balance.params import LqWeights, RobotParameters
+from zmp_balance.control.model import RobotParameters, two_mass_model, two_mass_output_matrices
 
 ROBOT = RobotParameters()
 WEIGHT_SETS = [

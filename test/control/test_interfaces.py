@@ -8,8 +8,9 @@ import random
 
 import pytest
 
+from zmp_balance.config import controller_config, plant_config
 from zmp_balance.control.interfaces import InterfaceLimits, SetpointIntegrator
-from zmp_balance.params import ParameterError, PlantConfig
+from zmp_balance.errors import ParameterError
 from zmp_balance.plants.servo import ServoConfig, ServoJointPlant
 
 DT = 0.002
@@ -142,23 +143,26 @@ def test_a_velocity_setpoint_never_drives_a_joint_past_its_position_limit():
     assert sp.values[0] < 0.0  # back into the range is allowed
 
 
-def test_bad_configuration_is_one_parameter_error():
-    with pytest.raises(ParameterError, match="command_interface"):
-        SetpointIntegrator("torque")
-    with pytest.raises(ParameterError, match="setpoint_leak_time_constant"):
-        SetpointIntegrator("position", leak_time_constant=0.0)
-    with pytest.raises(ParameterError, match="velocity_limits"):
-        InterfaceLimits(velocity=(1.0, math.nan))
-    with pytest.raises(ParameterError, match="joint_position_limits"):
-        InterfaceLimits(position=(0.5, -0.5, -1.0, 1.0))
-    assert not SetpointIntegrator("position").reinitialise(math.nan, 0.0, 0.0, 0.0)
+def test_a_bad_integrator_is_refused_and_bad_parameters_are_one_parameter_error():
+    with pytest.raises(ValueError, match="interface"):
+        SetpointIntegrator("torque", LIMITS, 1.0)
+    with pytest.raises(ValueError, match="leak_time_constant"):
+        SetpointIntegrator("position", LIMITS, 0.0)
+    # The parameters that make these are checked where they are read (zmp_balance.config).
+    for name, value in (("velocity_limits", [1.0, math.nan]),
+                        ("joint_position_limits", [0.5, -0.5, -1.0, 1.0]),
+                        ("setpoint_leak_time_constant", 0.0), ("command_interface", "torque")):
+        with pytest.raises(ParameterError, match=name):
+            controller_config({name: value})
+    assert not SetpointIntegrator("position", LIMITS, 1.0).reinitialise(math.nan, 0.0, 0.0,
+                                                                         0.0)
 
 
 def _safe_then_active(reinitialise_at_switch: bool):
     """A 20 Hz position servo: 0.1 s of safe mode (u = −4 θ̇) from moving joints, then an active
     command (a PD toward θ = 0.05) for 0.5 s. Returns the logs around the switch."""
     moving = (0.0, 0.0, 0.4, -0.3)  # the joints move when safe mode starts
-    config = PlantConfig.from_parameters({"acceleration_limits": [50.0, 100.0],
+    config = plant_config({"acceleration_limits": [50.0, 100.0],
                                           "physics_rate_hz": 2000.0,
                                           "initial_state": list(moving)})
     plant = ServoJointPlant(config, ServoConfig("position", (20.0, 20.0)))

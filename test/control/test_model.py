@@ -9,6 +9,7 @@ import pytest
 
 from zmp_balance.control.model import (
     LinearSystem,
+    RobotParameters,
     linear_zmp,
     nonlinear_zmp,
     one_mass_model,
@@ -17,7 +18,7 @@ from zmp_balance.control.model import (
     two_mass_output_matrices,
     two_mass_transfer_function,
 )
-from zmp_balance.params import ParameterError, RobotParameters
+from zmp_balance.errors import ParameterError
 
 ROBOTS = [
     RobotParameters(),

@@ -8,10 +8,11 @@ import math
 import numpy as np
 import pytest
 
+from zmp_balance.config import controller_config
 from zmp_balance.control.design import two_mass_servo_design
 from zmp_balance.control.law import ServoController
+from zmp_balance.control.model import RobotParameters
 from zmp_balance.control.mpc import QpSolver, SupportMpc, build_prediction, daqp_solver
-from zmp_balance.params import RobotParameters
 
 RATE = 500.0
 DESIGN = two_mass_servo_design(RobotParameters(), rate_hz=RATE)
@@ -286,13 +287,12 @@ def test_injected_failures_hit_every_nth_solve_and_fall_back_exactly():
 
 def test_support_mpc_for_reads_the_parameters():
     from zmp_balance.control.mpc import FailingSolver, support_mpc_for
-    from zmp_balance.params import ControllerConfig
 
-    config = ControllerConfig.from_parameters({
+    config = controller_config({
         "balance_mode": "mpc", "control_rate_hz": 1000.0, "mpc.time_budget": 0.5,
         "mpc.zmp_margin": 0.002, "mpc.inject_failure_every": 4,
         "acceleration_limits": [5.0, 20.0]})
-    design = two_mass_servo_design(config.robot, rate_hz=1000.0)
+    design = two_mass_servo_design(config.sagittal.robot, rate_hz=1000.0)
     mpc = support_mpc_for(config, design)
     assert mpc.time_budget == pytest.approx(0.5e-3, rel=1e-12)  # half of 1 ms
     assert mpc.limits == (5.0, 20.0)

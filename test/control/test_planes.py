@@ -5,16 +5,15 @@ against the REP 103 rotation of the links, derived here with rotation matrices).
 from __future__ import annotations
 
 import math
-import random
 
 import numpy as np
 import pytest
 
+from zmp_balance.config import controller_config, plant_config
 from zmp_balance.control.design import two_mass_servo_design
 from zmp_balance.control.law import ServoController, rest_command
-from zmp_balance.control.planes import PlanesSupervisor
 from zmp_balance.control.supervisor import Mode, Rejection, Supervisor
-from zmp_balance.params import ControllerConfig, ParameterError, PlantConfig
+from zmp_balance.errors import ParameterError
 from zmp_balance.plants.planes import PlanesPlant
 
 K = np.array([[40.0, 9.0, 19.0, 3.7, -40.0, -0.7], [-118.0, -20.0, -41.0, -6.3, 123.0, 3.3]])
@@ -22,29 +21,29 @@ NAMES = ["ankle_pitch", "waist_pitch", "ankle_roll", "waist_roll"]
 TWO = {"planes": ["sagittal", "lateral"]}
 
 
-def two_planes(**overrides) -> PlanesSupervisor:
-    config = ControllerConfig.from_parameters({**TWO, **overrides})
-    return PlanesSupervisor(config, [ServoController(K, c.acceleration_limits)
-                                     for _, c in config.plane_configs()])
+def two_planes(**overrides) -> Supervisor:
+    config = controller_config({**TWO, **overrides})
+    return Supervisor(config, [ServoController(K, c.acceleration_limits) for c in config.planes])
 
 
 # -- parameters ------------------------------------------------------------------------------
 
 
 def test_the_lateral_plane_has_its_own_parameters_and_its_support_interval_mirrored():
-    config = ControllerConfig.from_parameters({
+    config = controller_config({
         **TWO, "lateral.robot.l1": 0.9, "lateral.weights.W": 500.0,
         "lateral.support_interval": [-0.04, 0.06], "lateral.acceleration_limits": [5.0, 20.0],
         "lateral.joint_names": ["r", "w"]})
-    lateral = config.lateral
-    assert lateral is not None and config.planes == ("sagittal", "lateral")
-    assert lateral.robot.l1 == 0.9 and config.robot.l1 == 1.0
-    assert lateral.weights.W == 500.0 and config.weights.W == 1000.0
-    assert lateral.acceleration_limits == (5.0, 20.0) and lateral.joint_names == ("r", "w")
+    sagittal, lateral = config.planes
+    assert config.plane_names == ("sagittal", "lateral")
+    assert lateral.robot.l1 == 0.9 and sagittal.robot.l1 == 1.0
+    assert lateral.weights.W == 500.0 and sagittal.weights.W == 1000.0
+    assert lateral.acceleration_limits == (5.0, 20.0) and lateral.joints.names == ("r", "w")
     assert lateral.support_interval == (-0.06, 0.04)  # p = -y
-    assert config.support_interval == (-0.05, 0.2)
-    single = ControllerConfig.from_parameters({})
-    assert single.lateral is None and single.plane_configs() == (("sagittal", single),)
+    assert (lateral.axis, lateral.sign) == (1, -1.0)
+    assert sagittal.support_interval == (-0.05, 0.2) and (sagittal.axis, sagittal.sign) == (0, 1)
+    assert config.joint_names == ("ankle_pitch", "waist_pitch", "r", "w")
+    assert controller_config({}).plane_names == ("sagittal",)
 
 
 @pytest.mark.parametrize(("values", "message"), [
@@ -55,53 +54,28 @@ def test_the_lateral_plane_has_its_own_parameters_and_its_support_interval_mirro
     ({**TWO, "lateral.joint_names": ["waist_pitch", "x"]},
      "parameter 'lateral.joint_names' = ['waist_pitch', 'x']: must differ from joint_names"),
     ({**TWO, "balance_mode": "mpc"}, "parameter 'balance_mode' = 'mpc': needs planes [sagittal]"),
-    ({**TWO, "command_interface": "velocity"},
-     "parameter 'command_interface' = 'velocity': needs planes [sagittal]"),
     ({**TWO, "lateral.weights.R_tilde": [1.0]},
      "parameter 'lateral.weights.R_tilde' = "),
 ])
 def test_bad_lateral_parameters_are_named(values, message):
     with pytest.raises(ParameterError) as error:
-        ControllerConfig.from_parameters(values)
+        controller_config(values)
     assert str(error.value).startswith(message)
 
 
 def test_the_plant_refuses_the_lateral_plane_on_engines_without_it():
     with pytest.raises(ParameterError, match="needs command_interface acceleration"):
-        PlantConfig.from_parameters({**TWO, "point_mass.tipping": True})
+        plant_config({**TWO, "point_mass.tipping": True})
     with pytest.raises(ParameterError) as error:  # the MuJoCo engine has one set of bodies
-        PlantConfig.from_parameters({**TWO, "engine": "mujoco", "lateral.robot.l2": 0.4})
+        plant_config({**TWO, "engine": "mujoco", "lateral.robot.l2": 0.4})
     assert str(error.value).startswith("parameter 'lateral.robot.l2' = 0.4: must equal "
                                        "robot.l2 (0.5) with engine mujoco")
-    assert PlantConfig.from_parameters({**TWO, "engine": "mujoco"}).lateral is not None
-    config = PlantConfig.from_parameters({**TWO, "noise.seed": 3})
+    assert plant_config({**TWO, "engine": "mujoco"}).lateral is not None
+    config = plant_config({**TWO, "noise.seed": 3})
     assert config.lateral is not None and config.lateral.noise_seed == 4
 
 
 # -- one watchdog ----------------------------------------------------------------------------
-
-
-def test_one_plane_is_the_plain_supervisor_call_for_call():
-    config = ControllerConfig.from_parameters({})
-    planes = PlanesSupervisor(config, [ServoController(K, config.acceleration_limits)])
-    plain = Supervisor(config, ServoController(K, config.acceleration_limits))
-    rng = random.Random(7)
-    now = 0.0
-    for k in range(3000):
-        now += 0.002
-        if not 1000 <= k < 1100:  # a 0.2 s gap: safe mode and resume
-            state = [rng.uniform(-0.05, 0.05) for _ in range(4)]
-            zmp = rng.uniform(-0.03, 0.1)
-            for sup in (planes, plain):
-                sup.on_joint_state(NAMES[:2], state[:2], state[2:], now)
-            planes.on_zmp(zmp, rng.uniform(-1, 1), now)
-            plain.on_zmp(zmp, now)
-        if k % 500 == 0:
-            ref = rng.uniform(-0.1, 0.3)
-            planes.on_reference(ref, 0.0)
-            plain.on_reference(ref)
-        assert planes.tick(now) == plain.tick(now)  # exactly
-    assert plain.counters.safe_mode_entries == 1 and plain.counters.resumes == 1
 
 
 def test_a_stale_lateral_input_makes_every_plane_safe_and_both_resume_together():
@@ -121,32 +95,32 @@ def test_a_stale_lateral_input_makes_every_plane_safe_and_both_resume_together()
     for _ in range(100):
         now += 0.002
         rejected = sup.on_joint_state(NAMES[:2], state[:2], velocities[:2], now)
-        assert rejected is not None and rejected[0] is sup.lateral
+        assert rejected is not None and rejected[0] is sup.planes[1]
         assert rejected[1] is Rejection.MISSING_JOINT
         sup.on_zmp(0.0, 0.0, now)
         command = sup.tick(now)
     assert sup.mode is Mode.SAFE
-    assert all(s.mode is Mode.SAFE for s in sup.supervisors)
+    assert all(s.mode is Mode.SAFE for s in sup.planes)
     # The sagittal command is the rest command of its measured (fresh) rates: damping only.
-    assert command[:2] == rest_command(velocities[0], velocities[1], 4.0, (10.0, 30.0))
+    assert tuple(command[:2]) == rest_command(velocities[0], velocities[1], 4.0, (10.0, 30.0))
     for _ in range(10):
         now += 0.002
         sup.on_joint_state(NAMES, state, velocities, now)
         sup.on_zmp(0.0, 0.0, now)
         sup.tick(now)
-    assert all(s.mode is Mode.RESUMING for s in sup.supervisors)
-    assert [s.counters.safe_mode_entries for s in sup.supervisors] == [1, 1]
+    assert all(s.mode is Mode.RESUMING for s in sup.planes)
+    assert [s.counters.safe_mode_entries for s in sup.planes] == [1, 1]
 
 
 def test_the_lateral_plane_reads_minus_y():
     sup = two_planes()
     sup.on_zmp(0.02, 0.03, 0.0)
     sup.on_reference(0.05, -0.04)
-    assert sup.sagittal.zmp == 0.02 and sup.lateral.zmp == -0.03
-    assert sup.sagittal.reference == 0.05 and sup.lateral.reference == 0.04
+    assert sup.sagittal.zmp == 0.02 and sup.planes[1].zmp == -0.03
+    assert sup.sagittal.reference == 0.05 and sup.planes[1].reference == 0.04
     sup.on_reference(0.05, 0.2)  # y clamped to the lateral interval [-0.05, 0.05] less 0.01
-    assert sup.lateral.reference == pytest.approx(-0.04)
-    assert sup.on_zmp(0.0, math.nan, 0.0) == (sup.lateral, Rejection.NON_FINITE)
+    assert sup.planes[1].reference == pytest.approx(-0.04)
+    assert sup.on_zmp(0.0, math.nan, 0.0) == (sup.planes[1], Rejection.NON_FINITE)
 
 
 # -- both planes closed around the point-mass plants -----------------------------------------
@@ -164,7 +138,7 @@ def rotated_com_y(m1, m2, l1, l2, roll1, roll2) -> float:
 
 
 def test_the_plant_rolled_has_its_zmp_where_the_rotated_links_put_it():
-    plant = PlanesPlant(PlantConfig.from_parameters({
+    plant = PlanesPlant(plant_config({
         **TWO, "lateral.robot.m1": 35.0, "lateral.robot.m2": 35.0, "lateral.robot.l1": 0.9,
         "lateral.robot.l2": 0.35, "lateral.initial_state": [0.05, -0.1, 0.0, 0.0]}))
     sample = plant.sample()
@@ -179,11 +153,11 @@ def test_the_plant_rolled_has_its_zmp_where_the_rotated_links_put_it():
 
 def test_both_planes_track_x_y_on_the_plants_and_settle_where_the_rotated_links_say():
     values = {**TWO, "lateral.robot.l1": 0.9, "lateral.robot.l2": 0.35}
-    config = ControllerConfig.from_parameters(values)
-    plant = PlanesPlant(PlantConfig.from_parameters(values))
-    sup = PlanesSupervisor(config, [
+    config = controller_config(values)
+    plant = PlanesPlant(plant_config(values))
+    sup = Supervisor(config, [
         ServoController(two_mass_servo_design(c.robot, c.weights, 500.0).K,
-                        c.acceleration_limits) for _, c in config.plane_configs()])
+                        c.acceleration_limits) for c in config.planes])
     sup.on_reference(0.1, 0.03)
     for k in range(4000):  # 8 s at 500 Hz, the plants at 1 kHz
         now = 0.002 * k
@@ -207,11 +181,11 @@ def test_both_planes_track_x_y_on_the_plants_and_settle_where_the_rotated_links_
 
 def test_zmp_source_wrench_feeds_both_planes_from_the_foot_wrench():
     values = {**TWO, "zmp_source": "wrench", "lateral.robot.l1": 0.9}
-    config = ControllerConfig.from_parameters(values)
-    plant = PlanesPlant(PlantConfig.from_parameters(values))
-    sup = PlanesSupervisor(config, [
+    config = controller_config(values)
+    plant = PlanesPlant(plant_config(values))
+    sup = Supervisor(config, [
         ServoController(two_mass_servo_design(c.robot, c.weights, 500.0).K,
-                        c.acceleration_limits) for _, c in config.plane_configs()])
+                        c.acceleration_limits) for c in config.planes])
     sup.on_reference(0.1, -0.03)
     for k in range(4000):
         now = 0.002 * k
@@ -221,7 +195,7 @@ def test_zmp_source_wrench_feeds_both_planes_from_the_foot_wrench():
         sup.on_joint_state(NAMES, [s.theta1, s.theta2, lat.theta1, lat.theta2],
                            [s.dtheta1, s.dtheta2, lat.dtheta1, lat.dtheta2], now)
         assert sup.on_wrench(0, "foot_ft", s.force, s.torque, now) is None
-        assert sup.lateral.zmp == pytest.approx(-plant.zmp_y, abs=1e-12)  # the wrench's y
+        assert sup.planes[1].zmp == pytest.approx(-plant.zmp_y, abs=1e-12)  # the wrench's y
         command = sup.tick(now)
         if command is not None:
             plant.command_planes(command, now)

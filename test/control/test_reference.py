@@ -6,8 +6,9 @@ import math
 
 import pytest
 
+from zmp_balance.config import setpoint_config
 from zmp_balance.control.reference import ReferenceProfile
-from zmp_balance.params import ParameterError, SetpointConfig
+from zmp_balance.errors import ParameterError
 
 
 def test_constant_and_step():
@@ -45,7 +46,7 @@ def test_bounds_and_outside(kind, bounds, outside):
 
 
 def test_from_config_and_validation():
-    config = SetpointConfig.from_parameters({"profile": "sine", "amplitude": 0.02,
+    config = setpoint_config({"profile": "sine", "amplitude": 0.02,
                                              "period": 2.0})
     profile = ReferenceProfile.from_config(config)
     assert profile(0.5) == pytest.approx(0.02)
@@ -64,4 +65,4 @@ def test_ramp_profile_for_simulations():
     assert ramp(3.0) == pytest.approx(0.01 + 0.02 * 2.0)
     assert ramp.outside((-0.05, 0.2))  # it runs off any foot eventually
     with pytest.raises(ParameterError, match="'profile' = 'ramp'"):
-        SetpointConfig.from_parameters({"profile": "ramp"})  # the node does not offer it
+        setpoint_config({"profile": "ramp"})  # the node does not offer it

@@ -10,14 +10,15 @@ import numpy as np
 import pytest
 
 from zmp_balance.analysis.simulation import simulate_linear
+from zmp_balance.config import plant_config
 from zmp_balance.control.interfaces import InterfaceLimits, SetpointIntegrator
-from zmp_balance.control.model import nonlinear_zmp
+from zmp_balance.control.model import RobotParameters, nonlinear_zmp
 from zmp_balance.control.servo_design import (
     ServoAwareLaw,
     servo_aware_design,
     servo_model,
 )
-from zmp_balance.params import ParameterError, PlantConfig, RobotParameters
+from zmp_balance.errors import ParameterError
 from zmp_balance.plants.servo import ServoConfig, ServoJointPlant
 
 ROBOT = RobotParameters()
@@ -27,7 +28,7 @@ TAU = 0.8
 
 
 def _plant(interface: str) -> ServoJointPlant:
-    config = PlantConfig.from_parameters({"acceleration_limits": [1e6, 1e6]})
+    config = plant_config({"acceleration_limits": [1e6, 1e6]})
     return ServoJointPlant(config, ServoConfig(interface, F_HZ, ZETA, "hold"))
 
 
@@ -43,7 +44,8 @@ def _derivative(interface: str, x: np.ndarray, u: np.ndarray, dt: float
         r, w = np.zeros(2), x[4:6]
         setpoint = w
     ddtheta = np.array(plant.joint_accelerations(*theta, *dtheta, *setpoint))
-    integ = SetpointIntegrator(interface, InterfaceLimits(velocity=(1e3, 1e3),
+    integ = SetpointIntegrator(interface, InterfaceLimits(position=(-0.5, 0.5, -1.5, 1.5),
+                                                          velocity=(1e3, 1e3),
                                                           acceleration=(1e6, 1e6)), TAU)
     integ.reinitialise(*theta, *dtheta)
     integ.position[:] = list(r)

@@ -8,17 +8,18 @@ import math
 
 import numpy as np
 import pytest
+from support.one_plane import OnePlane
 
+from zmp_balance.config import controller_config
+from zmp_balance.control.joints import JointGroup, PlaneJoints
 from zmp_balance.control.law import ControlOutput, ServoController
 from zmp_balance.control.supervisor import (
     JointStateReader,
     LoopStats,
     Mode,
     Rejection,
-    Supervisor,
     Throttle,
 )
-from zmp_balance.params import ControllerConfig
 
 NAMES = ("ankle_pitch", "waist_pitch")
 DT = 0.002  # 500 Hz
@@ -26,16 +27,16 @@ DT = 0.002  # 500 Hz
 K = np.array([[40.0, 9.0, 19.0, 3.7, -40.0, -0.7], [-118.0, -20.0, -41.0, -6.3, 123.0, 3.3]])
 
 
-def make(**overrides) -> Supervisor:
+def make(**overrides) -> OnePlane:
     values = {"state_timeout": 0.1, "safe_mode_damping": 4.0, "resume_blend_time": 0.2,
               "support_interval": [-0.05, 0.2], "reference_margin": 0.01,
               "acceleration_limits": [10.0, 30.0]}
     values.update(overrides)
-    config = ControllerConfig.from_parameters(values)
-    return Supervisor(config, ServoController(K, config.acceleration_limits))
+    config = controller_config(values)
+    return OnePlane(config, ServoController(K, config.sagittal.acceleration_limits))
 
 
-def feed(sup: Supervisor, now: float, state=(0.0, 0.0, 0.0, 0.0), zmp: float = 0.0) -> None:
+def feed(sup: OnePlane, now: float, state=(0.0, 0.0, 0.0, 0.0), zmp: float = 0.0) -> None:
     t1, t2, w1, w2 = state
     assert sup.on_joint_state(list(NAMES), [t1, t2], [w1, w2], now) is None
     assert sup.on_zmp(zmp, now) is None
@@ -45,14 +46,55 @@ def feed(sup: Supervisor, now: float, state=(0.0, 0.0, 0.0, 0.0), zmp: float = 0
 
 
 def test_joints_are_found_by_name_in_any_order_with_extra_joints():
-    reader = JointStateReader(NAMES)
+    reader = JointStateReader(PlaneJoints.single(*NAMES))
     assert reader.read(["waist_pitch", "ankle_pitch"], [0.2, 0.1], [2.0, 1.0]) == (
-        0.1, 0.2, 1.0, 2.0)
+        0.1, 0.2, 1.0, 2.0, 0.0)
     assert reader.read(["hip_roll", "waist_pitch", "neck", "ankle_pitch"],
-                       [9.0, 0.4, 8.0, 0.3], [9.0, 4.0, 8.0, 3.0]) == (0.3, 0.4, 3.0, 4.0)
+                       [9.0, 0.4, 8.0, 0.3], [9.0, 4.0, 8.0, 3.0]) == (0.3, 0.4, 3.0, 4.0, 0.0)
     # The cached lookup follows a change of order back.
     assert reader.read(["ankle_pitch", "waist_pitch"], [0.5, 0.6], [5.0, 6.0]) == (
-        0.5, 0.6, 5.0, 6.0)
+        0.5, 0.6, 5.0, 6.0, 0.0)
+
+
+def test_a_group_is_the_mean_of_its_signed_joints_about_their_offsets():
+    # theta1 = -(l_ankle - 0.1) = -(r_ankle - 0.1); theta2 = -(l_hip + 0.2) = -(r_hip + 0.2)
+    joints = PlaneJoints(JointGroup(("l_ankle", "r_ankle"), (-1.0, -1.0), (0.1, 0.1)),
+                         JointGroup(("l_hip", "r_hip"), (-1.0, -1.0), (-0.2, -0.2)))
+    reader = JointStateReader(joints)
+    names = ["r_hip", "knee", "l_ankle", "l_hip", "r_ankle"]
+    # l_ankle 0.05, r_ankle 0.07: theta1 = mean(0.05, 0.03) = 0.04, spread 0.01;
+    # l_hip -0.25, r_hip -0.27: theta2 = mean(0.05, 0.07) = 0.06, spread 0.01.
+    positions = [-0.27, 0.6, 0.05, -0.25, 0.07]
+    velocities = [0.3, 9.0, 0.1, 0.5, 0.3]
+    t1, t2, w1, w2, spread = reader.read(names, positions, velocities)
+    assert (t1, t2) == pytest.approx((0.04, 0.06), abs=1e-15)
+    assert (w1, w2) == pytest.approx((-0.2, -0.4), abs=1e-15)  # -(0.1 + 0.3)/2, -(0.5 + 0.3)/2
+    assert spread == pytest.approx(0.01, abs=1e-15)
+    # One missing member is a missing joint.
+    assert reader.read(names[:-1], positions[:-1], velocities[:-1]) is Rejection.MISSING_JOINT
+
+
+def test_a_group_that_disagrees_puts_the_robot_in_safe_mode_and_back():
+    config = controller_config({
+        "joint_names": ["l_ankle", "r_ankle", "waist_pitch"], "joint_groups": [2, 1],
+        "joint_signs": [1.0, 1.0, 1.0], "joint_offsets": [0.0, 0.0, 0.0],
+        "joint_group_tolerance": 0.02})
+    sup = OnePlane(config, ServoController(K, config.sagittal.acceleration_limits))
+    names = ["l_ankle", "r_ankle", "waist_pitch"]
+    sup.on_joint_state(names, [0.01, 0.01, 0.0], [0.0, 0.0, 0.0], 0.0)
+    sup.on_zmp(0.0, 0.0)
+    sup.tick(0.0)
+    assert sup.mode is Mode.ACTIVE
+    # 0.05 rad apart: each is 0.025 from the mean, past 0.02.
+    sup.on_joint_state(names, [0.0, 0.05, 0.0], [0.0, 0.0, 0.0], DT)
+    sup.on_zmp(0.0, DT)
+    sup.tick(DT)
+    assert sup.mode is Mode.SAFE and sup.plane.disagreement == pytest.approx(0.025)
+    assert sup.counters.group_disagreements == 1
+    sup.on_joint_state(names, [0.02, 0.02, 0.0], [0.0, 0.0, 0.0], 2 * DT)
+    sup.on_zmp(0.0, 2 * DT)
+    sup.tick(2 * DT)
+    assert sup.mode is Mode.RESUMING
 
 
 def test_shuffled_joint_order_gives_the_same_command():
@@ -166,7 +208,7 @@ def test_a_new_margin_reclamps_the_requested_reference():
     sup = make()
     sup.on_reference(0.185)
     assert sup.reference == pytest.approx(0.185)
-    sup.configure(ControllerConfig.from_parameters({"reference_margin": 0.03}))
+    sup.configure(controller_config({"reference_margin": 0.03}))
     assert sup.reference == pytest.approx(0.17)
 
 
@@ -310,19 +352,20 @@ class _BrokenController(ServoController):
                                  ControlOutput(0.0, math.nan, False, True),
                                  ControlOutput(-math.inf, 0.0, False, True)])
 def test_an_unsafe_command_is_replaced_by_the_safe_one_and_counted(bad):
-    config = ControllerConfig.from_parameters({"acceleration_limits": [10.0, 30.0]})
-    controller = _BrokenController(K, config.acceleration_limits)
+    config = controller_config({"acceleration_limits": [10.0, 30.0]})
+    controller = _BrokenController(K, config.sagittal.acceleration_limits)
     controller.outputs = [bad]
-    sup = Supervisor(config, controller)
+    sup = OnePlane(config, controller)
     feed(sup, 0.0, (0.0, 0.0, 0.5, -0.25))
     u = sup.tick(0.0)
     assert sup.counters.unsafe_commands == 1
-    assert u == pytest.approx((-config.safe_mode_damping * 0.5, config.safe_mode_damping * 0.25))
+    damping = config.supervisor.safe_mode_damping
+    assert u == pytest.approx((-damping * 0.5, damping * 0.25))
 
 
 def test_new_limits_reach_the_control_law():
     sup = make()
-    sup.configure(ControllerConfig.from_parameters({"acceleration_limits": [1.0, 2.0]}))
+    sup.configure(controller_config({"acceleration_limits": [1.0, 2.0]}))
     assert sup.controller.limits == (1.0, 2.0)
     feed(sup, 0.0, (0.3, 0.3, 0.0, 0.0))
     u = sup.tick(0.0)

@@ -8,10 +8,12 @@ import math
 
 import numpy as np
 import pytest
+from support.one_plane import OnePlane
 
+from zmp_balance.config import controller_config
 from zmp_balance.control.law import ServoController
-from zmp_balance.control.supervisor import Mode, Rejection, Supervisor
-from zmp_balance.params import ControllerConfig, ParameterError
+from zmp_balance.control.supervisor import Mode, Rejection
+from zmp_balance.errors import ParameterError
 
 NAMES = ["ankle_pitch", "waist_pitch"]
 K = np.array([[40.0, 9.0, 19.0, 3.7, -40.0, -0.7], [-118.0, -20.0, -41.0, -6.3, 123.0, 3.3]])
@@ -20,10 +22,10 @@ TWO_FEET = {"zmp_source": "wrench", "wrench.topics": ["left/wrench", "right/wren
             "wrench.heights": [0.05, 0.03], "wrench.min_normal_force": 20.0}
 
 
-def make(**overrides) -> Supervisor:
+def make(**overrides) -> OnePlane:
     values = {"state_timeout": 0.1, "zmp_source": "wrench", **overrides}
-    config = ControllerConfig.from_parameters(values)
-    return Supervisor(config, ServoController(K, config.acceleration_limits))
+    config = controller_config(values)
+    return OnePlane(config, ServoController(K, config.sagittal.acceleration_limits))
 
 
 def test_one_foot_zmp_is_the_centre_of_pressure_on_the_sole():
@@ -78,8 +80,8 @@ def test_bad_wrenches_are_rejected_counted_and_leave_the_zmp(frame, force, torqu
     sup = make()
     sup.on_wrench(0, "foot_ft", (0.0, 0.0, 500.0), (0.0, -25.0, 0.0), 0.0)  # CoP x = 0.05
     assert sup.on_wrench(0, frame, force, torque, 0.01) is reason
-    assert sup.counters.wrench_rejected[reason.value] == 1
-    assert sup.counters.rejected == 1
+    assert sup.wrench_counters.wrench_rejected[reason.value] == 1
+    assert sup.wrench_counters.rejected == 1
     assert sup.zmp == pytest.approx(0.05) and sup.zmp_time == 0.0
 
 
@@ -93,7 +95,7 @@ def test_no_foot_in_contact_drops_the_zmp_and_the_next_tick_is_safe_mode():
     assert sup.mode is Mode.ACTIVE
     # A hanging foot reads minus its own weight: out of contact, not a fault.
     assert sup.on_wrench(0, "foot_ft", (0.0, 0.0, -15.0), (0.0, 0.0, 0.0), 0.04) is None
-    assert not sup.in_contact and sup.counters.no_contact == 1
+    assert not sup.in_contact and sup.wrench_counters.no_contact == 1
     assert sup.counters.rejected == 0
     sup.on_joint_state(NAMES, [0.0, 0.0], [0.0, 0.0], 0.041)
     sup.tick(0.041)  # 1 ms later, well within state_timeout: safe at once
@@ -106,7 +108,7 @@ def test_no_foot_in_contact_drops_the_zmp_and_the_next_tick_is_safe_mode():
 
 
 def test_point_source_defaults_are_todays():
-    config = ControllerConfig.from_parameters({})
+    config = controller_config({})
     assert config.zmp_source == "point"
     assert [s.topic for s in config.wrench.sensors] == ["foot/wrench"]
     assert config.wrench.sensors[0].frame_id == "foot_ft"  # plant_simulator's wrench_frame_id
@@ -127,6 +129,6 @@ def test_point_source_defaults_are_todays():
 ])
 def test_bad_wrench_parameters_name_the_parameter(overrides, name):
     with pytest.raises(ParameterError) as error:
-        ControllerConfig.from_parameters(overrides)
+        controller_config(overrides)
     assert error.value.name == name
     assert "\n" not in str(error.value)

@@ -25,18 +25,10 @@ import numpy as np
 HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE.parents[1]))
 
-from zmp_balance.control.command_output import CommandOutput  # noqa: E402
-from zmp_balance.control.law import ServoController  # noqa: E402
-from zmp_balance.control.planes import PlanesSupervisor  # noqa: E402
-from zmp_balance.nodes.controller import build_mpc, design_for  # noqa: E402
+from zmp_balance.config import controller_config, plant_config  # noqa: E402
+from zmp_balance.config.schema import CONTROLLER, PLANT, defaults  # noqa: E402
+from zmp_balance.control.controller import BalanceController  # noqa: E402
 from zmp_balance.nodes.plant_simulator import make_engine  # noqa: E402
-from zmp_balance.params import (  # noqa: E402
-    CONTROLLER,
-    PLANT,
-    ControllerConfig,
-    PlantConfig,
-    _values,
-)
 
 try:
     from golden.golden_cases import CASES, STEP_TIME, Case
@@ -49,24 +41,12 @@ def run_case(case: Case, model_file: str = "") -> dict[str, np.ndarray]:
     params = dict(case.params)
     if case.model_file:
         params["mujoco.model_file"] = model_file
-    controller_values = {k: v for k, v in params.items() if k in _values(CONTROLLER, {})}
-    plant_values = {k: v for k, v in params.items() if k in _values(PLANT, {})}
-    config = ControllerConfig.from_parameters(controller_values)
-    plant_config = PlantConfig.from_parameters(plant_values)
-    plant = make_engine(plant_config, 0.0)
-    planes = plant_config.lateral is not None
-    designs = [design_for(c) for _, c in config.plane_configs()]
-    servos = [ServoController(d.K, c.acceleration_limits)
-              for d, (_, c) in zip(designs, config.plane_configs(), strict=True)]
-    laws: list = list(servos)
-    if config.balance_mode == "mpc":
-        mpc = build_mpc(config, designs[0])
-        mpc._clock = lambda: 0.0
-        laws[0] = mpc
-    supervisors = PlanesSupervisor(config, laws)
-    sagittal = supervisors.sagittal
-    output = CommandOutput(config)
-    names = list(config.joint_names) + (list(config.lateral.joint_names) if planes else [])
+    config = controller_config({k: v for k, v in params.items() if k in defaults(CONTROLLER)})
+    plant_cfg = plant_config({k: v for k, v in params.items() if k in defaults(PLANT)})
+    plant = make_engine(plant_cfg, 0.0)
+    planes = plant_cfg.lateral is not None
+    controller = BalanceController(config, clock=lambda: 0.0)
+    names = list(config.joint_names)
     dt = 1.0 / config.control_rate_hz
     periods = round(case.duration / dt)
     rows = []
@@ -86,28 +66,21 @@ def run_case(case: Case, model_file: str = "") -> dict[str, np.ndarray]:
             velocities = [s.dtheta1, s.dtheta2]
             zmp = (s.zmp, 0.0)
         if config.zmp_source == "wrench":
-            supervisors.on_wrench(0, plant_config.wrench_frame_id, s.force, s.torque, t)
-        elif planes:
-            supervisors.on_zmp(zmp[0], zmp[1], t)
+            controller.on_wrench(0, plant_cfg.wrench_frame_id, s.force, s.torque, t)
         else:
-            sagittal.on_zmp(zmp[0], t)
-        supervisors.on_joint_state(names, positions, velocities, t)
+            controller.on_zmp(zmp[0], zmp[1], t)
+        controller.on_joint_state(names, positions, velocities, t)
         if not reference_sent and t >= STEP_TIME - 1e-12:
-            if planes:
-                supervisors.on_reference(*case.step)
-            else:
-                sagittal.on_reference(case.step[0])
+            controller.on_reference(*case.step)
             reference_sent = True
-        command = supervisors.tick(t)
+        command = controller.tick(t)
         if command is not None:
-            if output.integrator is not None:
-                command = output.output(command, sagittal, t)
             if planes:
                 plant.command_planes(tuple(command), t)
             else:
                 plant.command(command[0], command[1], t)
         else:
-            command = (np.nan,) * len(names)
+            command = [np.nan] * len(names)
         if not pushed and t >= case.push_time - 1e-12:
             if case.hip_push:
                 plant.push_hip(case.hip_push)
@@ -126,7 +99,7 @@ def main() -> None:
                 from zmp_balance.plants.mujoco import robot_mjcf
 
                 model_file = str(Path(tmp) / "two_link.xml")
-                Path(model_file).write_text(robot_mjcf(PlantConfig.from_parameters({})))
+                Path(model_file).write_text(robot_mjcf(plant_config({})))
             data = run_case(case, model_file)
             (HERE / "data").mkdir(exist_ok=True)
             np.savez_compressed(HERE / "data" / f"{name}.npz", **data)

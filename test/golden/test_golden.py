@@ -25,11 +25,11 @@ def test_trace_matches_the_golden_one(name: str, tmp_path: Path) -> None:
     case = CASES[name]
     model_file = ""
     if case.model_file:
-        from zmp_balance.params import PlantConfig
+        from zmp_balance.config import plant_config
         from zmp_balance.plants.mujoco import robot_mjcf
 
         model_file = str(tmp_path / "two_link.xml")
-        Path(model_file).write_text(robot_mjcf(PlantConfig.from_parameters({})))
+        Path(model_file).write_text(robot_mjcf(plant_config({})))
     golden = np.load(DATA / f"{name}.npz")
     trace = run_case(case, model_file)
     assert list(trace["joints"]) == list(golden["joints"])

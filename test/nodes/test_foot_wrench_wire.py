@@ -11,7 +11,8 @@ from geometry_msgs.msg import PointStamped, WrenchStamped
 from rclpy.serialization import deserialize_message
 from sensor_msgs.msg import JointState
 
-from zmp_balance.nodes.plant_simulator import CdrTemplate, _js_slot, _set_zmp, _wrench_slot
+from zmp_balance.nodes.plant_simulator import _js_slot, _set_zmp, _wrench_slot
+from zmp_balance.nodes.wire import CdrTemplate
 
 VALUES = (0.0, -0.0, 0.1234567890123, -686.7, 1e300, -1e-300, 3.0e-5, math.pi)
 STAMPS = ((0, 0), (1_797_286_338, 123_456_789), (2**31 - 1, 999_999_999))

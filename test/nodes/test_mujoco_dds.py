@@ -170,10 +170,15 @@ def test_a_hip_push_is_recovered_and_a_harder_one_tips_the_foot_and_is_reported(
     # No longer simulated: joint_states stop, so the controller's watchdog goes to safe mode.
     topics["control"].wait_for(lambda items: diagnostic_values(items[-1][1]).get("watchdog")
                                 == "safe", processes=live, what="the controller in safe mode")
-    count = states.count
-    time.sleep(0.5)
+    fell_seen = time.time()
+    # A loaded observer may still be working off a backlog of samples published before the
+    # fall: wait until nothing more arrives, then none may be stamped after the fall was seen.
+    count, deadline = -1, time.time() + 10.0
+    while states.count != count and time.time() < deadline:
+        count = states.count
+        time.sleep(0.5)
     assert states.count == count, "joint_states must stop once fallen"
-    assert shoved < stamp(states.latest()) < shoved + 5.0  # the last one: just before the fall
+    assert shoved < stamp(states.latest()) < fell_seen  # the last one: just before the fall
     assert all_finite(states, zmp, topics["wrenches"])
 
 

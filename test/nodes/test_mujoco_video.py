@@ -38,10 +38,10 @@ def render(tmp_path: Path, poses, markers=()) -> np.ndarray:
     out = tmp_path / "frames.npy"
     script = textwrap.dedent(f"""
         import numpy as np
-        from zmp_balance.params import PlantConfig
+        from zmp_balance.config import plant_config
         from zmp_balance.plants.mujoco import robot_mjcf
         from zmp_balance.tooling import video
-        config = PlantConfig.from_parameters({{"engine": "mujoco"}})
+        config = plant_config({{"engine": "mujoco"}})
         poses = np.asarray({list(map(list, poses))!r}, dtype=float)
         times = np.arange(len(poses), dtype=float)
         markers = [(np.asarray(t), np.asarray(x), c) for t, x, c in {list(markers)!r}]

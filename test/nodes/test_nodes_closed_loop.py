@@ -17,8 +17,9 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Bool, Float64MultiArray
 from std_srvs.srv import Trigger
 
+from zmp_balance.config import controller_config
+from zmp_balance.config.files import load_parameter_file
 from zmp_balance.control.design import two_mass_servo_design
-from zmp_balance.params import ControllerConfig, load_parameter_file
 
 pytestmark = [pytest.mark.dds, pytest.mark.slow]
 # The harness's fixtures, bound here so pytest finds them (see test/ros_harness.py).
@@ -34,8 +35,9 @@ def expected_gain(path, **overrides) -> np.ndarray:
     """K the core design gives for the controller section of ``path`` (+ overrides)."""
     values = load_parameter_file(path, "controller")
     values.update(overrides)
-    config = ControllerConfig.from_parameters(values)
-    return two_mass_servo_design(config.robot, config.weights, config.control_rate_hz).K
+    config = controller_config(values)
+    return two_mass_servo_design(config.sagittal.robot, config.sagittal.weights,
+                                 config.control_rate_hz).K
 
 
 def test_closed_loop_tracks_a_step_from_the_setpoint_node(launcher, observer):

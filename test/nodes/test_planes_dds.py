@@ -18,9 +18,9 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 
 from zmp_balance.analysis.simulation import simulate_sampled, step_metrics
-from zmp_balance.control.design import two_mass_servo_design
+from zmp_balance.control.design import LqWeights, two_mass_servo_design
+from zmp_balance.control.model import RobotParameters
 from zmp_balance.control.reference import ReferenceProfile
-from zmp_balance.params import LqWeights, RobotParameters
 
 pytestmark = [pytest.mark.dds, pytest.mark.slow]
 domain_id = ros_harness.domain_id
@@ -270,5 +270,5 @@ def test_the_default_is_still_one_plane(launcher, observer):
     assert all(len(m.data) == 2 for m in commands.messages())
     assert zmp.wait_for(count=5, processes=live)[-1][1].point.y == 0.0
     values = diagnostic_values(diagnostics.wait_for(processes=live)[-1][1])
-    assert not any(k.startswith("lateral.") for k in values) and "planes" not in values
+    assert not any(k.startswith("lateral.") for k in values) and values["planes"] == "sagittal"
     assert "push/lateral" not in observer.topic_names()

@@ -12,7 +12,7 @@ import pytest
 from geometry_msgs.msg import WrenchStamped
 from rclpy.serialization import deserialize_message, serialize_message
 
-from zmp_balance.nodes.controller import wrench_stamped_fields
+from zmp_balance.nodes.wire import wrench_stamped_fields
 
 VALUES = (0.0, -0.0, 0.1234567890123, -686.7, 1e300, -1e-300, math.inf, -math.inf)
 

@@ -11,7 +11,7 @@ import pytest
 from geometry_msgs.msg import PointStamped
 from rclpy.serialization import deserialize_message, serialize_message
 
-from zmp_balance.nodes.controller import point_stamped_x
+from zmp_balance.nodes.wire import point_stamped_x
 
 VALUES = (0.0, -0.0, 0.1234567890123, -0.05, 1e300, -1e-300, math.inf, -math.inf)
 

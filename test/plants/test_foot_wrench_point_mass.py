@@ -10,9 +10,9 @@ import random
 import numpy as np
 import pytest
 
-from zmp_balance.control.model import nonlinear_zmp
+from zmp_balance.config import plant_config
+from zmp_balance.control.model import RobotParameters, nonlinear_zmp
 from zmp_balance.control.wrench import zmp_from_wrench
-from zmp_balance.params import PlantConfig, RobotParameters
 from zmp_balance.plants.point_mass import PlantSimulator, ground_wrench
 
 ROBOT = RobotParameters()  # the paper's m1 = 30, m2 = 40 kg, l1 = 1, l2 = 0.5 m
@@ -76,7 +76,7 @@ def test_the_wrench_is_newton_euler_on_finite_differences_of_the_positions():
 
 
 def test_the_sample_carries_the_wrench_in_the_sensor_frame_and_a_standing_foot():
-    plant = PlantSimulator(PlantConfig.from_parameters({
+    plant = PlantSimulator(plant_config({
         "initial_state": [0.05, -0.1, 0.2, -0.4], "command_timeout": 10.0}))
     plant.command(3.0, -8.0, 0.0)
     plant.step()
@@ -93,7 +93,7 @@ def test_the_sample_carries_the_wrench_in_the_sensor_frame_and_a_standing_foot()
 
 def test_with_the_linear_zmp_model_the_wrench_stays_the_physical_one():
     config = {"initial_state": [0.1, 0.2, 0.0, 0.0], "zmp_model": "linear"}
-    plant = PlantSimulator(PlantConfig.from_parameters(config))
+    plant = PlantSimulator(plant_config(config))
     sample = plant.sample()
     assert sample.force[2] == pytest.approx((ROBOT.m1 + ROBOT.m2) * ROBOT.g)
     nonlinear = nonlinear_zmp(ROBOT, 0.1, 0.2, 0.0, 0.0, 0.0, 0.0)

@@ -10,12 +10,14 @@ import mujoco
 import numpy as np
 import pytest
 
+from zmp_balance.config import plant_config
 from zmp_balance.control.model import nonlinear_zmp
 from zmp_balance.control.wrench import zmp_from_wrench
-from zmp_balance.params import ParameterError, PlantConfig
+from zmp_balance.errors import ParameterError
 from zmp_balance.plants import mujoco as engine
 from zmp_balance.plants.base import PlantDivergedError
 from zmp_balance.plants.mujoco import MujocoPlant, robot_mjcf
+from zmp_balance.plants.options import PlantConfig
 
 M1, M2, L1, L2, G = 30.0, 40.0, 1.0, 0.5, 9.81
 FOOT = 0.2  # kg, the documented light foot
@@ -27,7 +29,7 @@ ARM1, ARM2 = 0.2, 0.1  # the documented rotor inertias
 
 
 def config(**overrides) -> PlantConfig:
-    return PlantConfig.from_parameters({"engine": "mujoco", "command_timeout": 100.0,
+    return plant_config({"engine": "mujoco", "command_timeout": 100.0,
                                         **overrides})
 
 
@@ -468,7 +470,7 @@ def test_a_sole_off_the_foot_is_a_parameter_error():
 
 
 def test_without_commands_the_timeout_damping_brings_the_joints_to_rest():
-    plant = MujocoPlant(PlantConfig.from_parameters(
+    plant = MujocoPlant(plant_config(
         {"engine": "mujoco", "initial_state": [0.0, 0.0, 0.05, -0.08]}))
     # PlantEngine's stepping drives this engine too: a 1 kHz timer calling advance_to.
     assert sum(plant.advance_to(k * 1e-3) for k in range(1, 501)) == 500

@@ -11,10 +11,11 @@ import mujoco
 import numpy as np
 import pytest
 
+from zmp_balance.config import controller_config, plant_config
 from zmp_balance.control.design import two_mass_servo_design
 from zmp_balance.control.law import ServoController
 from zmp_balance.control.wrench import zmp_from_wrench
-from zmp_balance.params import ControllerConfig, ParameterError, PlantConfig
+from zmp_balance.errors import ParameterError
 from zmp_balance.plants.mujoco_planes import MujocoPlanesPlant
 from zmp_balance.plants.planes import PlanesPlant
 
@@ -25,7 +26,7 @@ TWO = {"planes": ["sagittal", "lateral"], "engine": "mujoco", "command_timeout":
 
 
 def make(**overrides) -> MujocoPlanesPlant:
-    return MujocoPlanesPlant(PlantConfig.from_parameters({**TWO, **overrides}))
+    return MujocoPlanesPlant(plant_config({**TWO, **overrides}))
 
 
 def rx(a: float) -> np.ndarray:
@@ -149,9 +150,9 @@ def test_a_positive_roll_acceleration_moves_the_cop_to_plus_y(index, towards):
 def _servo_run(plant, step_y: float, duration: float) -> np.ndarray:
     """The lateral servo (the paper's design, 500 Hz) closed around ``plant``, the sagittal
     servo holding x at 0; rows t, y, φ1."""
-    config = ControllerConfig.from_parameters({"planes": ["sagittal", "lateral"]})
+    config = controller_config({"planes": ["sagittal", "lateral"]})
     laws = [ServoController(two_mass_servo_design(c.robot, c.weights, 500.0).K,
-                            c.acceleration_limits) for c in (config, config.lateral)]
+                            c.acceleration_limits) for c in config.planes]
     rows = []
     for k in range(round(duration * 500)):
         t = k / 500
@@ -171,7 +172,7 @@ def _servo_run(plant, step_y: float, duration: float) -> np.ndarray:
 def test_a_small_lateral_step_is_the_point_mass_lateral_plants():
     step = 0.01
     rigid = _servo_run(make(), step, 4.0)
-    point = _servo_run(PlanesPlant(PlantConfig.from_parameters(
+    point = _servo_run(PlanesPlant(plant_config(
         {"planes": ["sagittal", "lateral"], "command_timeout": 100.0})), step, 4.0)
     # The rigid bodies (spheres, a foot on a soft floor) against the point masses: the roll
     # angle within 1.5 % of its peak (21 mrad; measured 0.6 %), the CoP within 6 % of the step
@@ -187,12 +188,12 @@ def test_a_small_lateral_step_is_the_point_mass_lateral_plants():
 
 def test_the_engine_refuses_a_second_robot_and_model_files(tmp_path):
     with pytest.raises(ParameterError) as error:
-        PlantConfig.from_parameters({**TWO, "lateral.robot.m1": 35.0})
+        plant_config({**TWO, "lateral.robot.m1": 35.0})
     assert str(error.value).startswith("parameter 'lateral.robot.m1' = 35.0: must equal robot.m1")
     model = tmp_path / "robot.xml"
     model.write_text("<mujoco/>")
     with pytest.raises(ParameterError, match=r"mujoco without mujoco\.model_file"):
-        PlantConfig.from_parameters({**TWO, "mujoco.model_file": str(model)})
+        plant_config({**TWO, "mujoco.model_file": str(model)})
 
 
 def test_hip_pushes_move_the_cop_the_way_they_push():

@@ -12,7 +12,8 @@ import scipy.linalg
 
 pytest.importorskip("mujoco")
 
-from zmp_balance.params import ParameterError, PlantConfig
+from zmp_balance.config import plant_config
+from zmp_balance.errors import ParameterError
 from zmp_balance.plants.mujoco import robot_mjcf
 from zmp_balance.plants.mujoco_servo import MujocoServoPlant
 
@@ -24,7 +25,7 @@ WAIST_INERTIA = 40 * 0.5**2 + 0.4 * 40 * 0.15**2 + 0.1
 
 def make(interface: str, bandwidth: float = 2.0, heavy_foot: bool = False,
          **extra) -> MujocoServoPlant:
-    config = PlantConfig.from_parameters({"engine": "mujoco", "command_interface": interface,
+    config = plant_config({"engine": "mujoco", "command_interface": interface,
                                           "servo.bandwidth_hz": [bandwidth, bandwidth],
                                           "command_timeout": 10.0, **extra})
     mjcf = None

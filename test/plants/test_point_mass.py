@@ -8,7 +8,7 @@ import statistics
 
 import pytest
 
-from zmp_balance.params import PlantConfig
+from zmp_balance.config import plant_config
 from zmp_balance.plants.point_mass import MAX_CATCH_UP, PlantSimulator
 
 H = 1e-3
@@ -16,7 +16,7 @@ M1, M2, L1, L2, G = 30.0, 40.0, 1.0, 0.5, 9.81
 
 
 def make(**overrides) -> PlantSimulator:
-    return PlantSimulator(PlantConfig.from_parameters(overrides), start_time=0.0)
+    return PlantSimulator(plant_config(overrides), start_time=0.0)
 
 
 def advance(plant: PlantSimulator, until: float, period: float = 1e-3) -> None:

@@ -7,8 +7,9 @@ import math
 
 import pytest
 
-from zmp_balance.control.model import nonlinear_zmp
-from zmp_balance.params import ParameterError, PlantConfig, RobotParameters
+from zmp_balance.config import plant_config
+from zmp_balance.control.model import RobotParameters, nonlinear_zmp
+from zmp_balance.errors import ParameterError
 from zmp_balance.plants.servo import ServoConfig, ServoJointPlant
 
 
@@ -16,7 +17,7 @@ def make(interface: str, f: float = 10.0, zeta: float = 0.7, interpolation: str 
          **overrides) -> ServoJointPlant:
     params = {"acceleration_limits": [1000.0, 1000.0], "physics_rate_hz": 1000.0,
               "command_timeout": 10.0, **overrides}
-    return ServoJointPlant(PlantConfig.from_parameters(params),
+    return ServoJointPlant(plant_config(params),
                            ServoConfig(interface, (f, f), zeta, interpolation))
 
 

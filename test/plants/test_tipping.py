@@ -6,13 +6,14 @@ import math
 
 import pytest
 
-from zmp_balance.params import PlantConfig
+from zmp_balance.config import plant_config
+from zmp_balance.plants.options import PlantConfig
 from zmp_balance.plants.point_mass import PlantSimulator
 from zmp_balance.plants.tipping import TippingPlant
 
 
 def _config(**overrides) -> PlantConfig:
-    return PlantConfig.from_parameters(overrides)
+    return plant_config(overrides)
 
 
 def test_tilt_acceleration_is_the_gravity_moment_over_the_inertia_about_the_edge():

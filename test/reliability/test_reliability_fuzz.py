@@ -7,7 +7,7 @@
   rules says (length, then names, then finiteness, then range).
 * ServoController.step on arbitrary finite inputs: the integrators never become non-finite and
   an unsaturated command is the law −K x itself.
-* ControllerConfig.from_parameters on random dicts: only ParameterError / LqDesignError ever
+* controller_config on random dicts: only ParameterError / LqDesignError ever
   escapes; an accepted config gives a stable design and finite, limited commands.
 
 Reproducible by default: the gate (CI, ``scripts/test.sh``, a plain ``pytest``) runs each
@@ -31,23 +31,19 @@ import numpy as np
 import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
+from support.one_plane import OnePlane
 
+from zmp_balance.config import controller_config, plant_config
+from zmp_balance.config.schema import CONTROLLER, SCHEMA_BY_NAME, specs_for
+from zmp_balance.control.controller import design_for
 from zmp_balance.control.design import LqDesignError
 from zmp_balance.control.law import ServoController
-from zmp_balance.control.supervisor import MAX_JOINT_ANGLE, MAX_JOINT_RATE, Mode, Supervisor
-from zmp_balance.nodes.controller import design_for
-from zmp_balance.params import (
-    CONTROLLER,
-    SCHEMA_BY_NAME,
-    ControllerConfig,
-    ParameterError,
-    PlantConfig,
-    RobotParameters,
-    specs_for,
-)
+from zmp_balance.control.model import RobotParameters
+from zmp_balance.control.supervisor import MAX_JOINT_ANGLE, MAX_JOINT_RATE, Mode
+from zmp_balance.errors import ParameterError
 
 NAMES = ("ankle_pitch", "waist_pitch")
-CONFIG = ControllerConfig.from_parameters({})
+CONFIG = controller_config({})
 DESIGN = design_for(CONFIG)
 EXPLORE = os.environ.get("ZMP_FUZZ", "gate") == "explore"
 EXAMPLES = int(os.environ.get("ZMP_FUZZ_EXAMPLES", "2000" if EXPLORE else "150"))
@@ -106,8 +102,8 @@ event = st.one_of(
 @FUZZ
 @given(events=st.lists(event, min_size=1, max_size=60))
 def test_supervisor_handlers_never_let_garbage_reach_the_command(events):
-    sup = Supervisor(CONFIG, ServoController(DESIGN.K, CONFIG.acceleration_limits))
-    lim1, lim2 = CONFIG.acceleration_limits
+    sup = OnePlane(CONFIG, ServoController(DESIGN.K, CONFIG.sagittal.acceleration_limits))
+    lim1, lim2 = CONFIG.sagittal.acceleration_limits
     low, high = sup.reference_bounds
     now = 0.0
     expected_rejections = dict.fromkeys(sup.counters.joint_state_rejected, 0)
@@ -158,8 +154,8 @@ finite = st.one_of(st.floats(min_value=-10.0, max_value=10.0),
                                  st.floats(min_value=0.0, max_value=0.05)), min_size=1,
                        max_size=20))
 def test_servo_step_never_poisons_its_integrators(inputs):
-    servo = ServoController(DESIGN.K, CONFIG.acceleration_limits)
-    lim1, lim2 = CONFIG.acceleration_limits
+    servo = ServoController(DESIGN.K, CONFIG.sagittal.acceleration_limits)
+    lim1, lim2 = CONFIG.sagittal.acceleration_limits
     for t1, t2, w1, w2, p, p_ref, dt in inputs:
         z, v = servo.z, servo.v
         out = servo.step(t1, t2, w1, w2, p, p_ref, dt)
@@ -178,14 +174,14 @@ def test_servo_step_never_poisons_its_integrators(inputs):
 def test_an_overflowing_law_does_not_move_the_integrators():
     """A regression case the fuzzer found: θ1 = 1e308, θ2 = −1e308 make −K x = inf − inf =
     NaN, which compared False against the limits, so the integrators took v += dt·θ2."""
-    servo = ServoController(DESIGN.K, CONFIG.acceleration_limits)
+    servo = ServoController(DESIGN.K, CONFIG.sagittal.acceleration_limits)
     out = servo.step(1e308, -1e308, 0.0, 0.0, 0.0, 0.0, 0.002)
     assert (servo.z, servo.v) == (0.0, 0.0) and not out.integrating and out.saturated
 
 
 def test_one_huge_joint_angle_does_not_pin_the_command_at_its_limit():
     """A regression case: θ2 = 1e200 once gave v = 2e197, so u sat at its limits for good."""
-    sup = Supervisor(CONFIG, ServoController(DESIGN.K, CONFIG.acceleration_limits))
+    sup = OnePlane(CONFIG, ServoController(DESIGN.K, CONFIG.sagittal.acceleration_limits))
     sup.on_joint_state(list(NAMES), [0.0, 0.0], [0.0, 0.0], 0.0)
     sup.on_zmp(0.0, 0.0)
     sup.tick(0.0)
@@ -220,6 +216,7 @@ def _value_for(kind: str):
                                              ""]), st.text(max_size=8)),
         "double_array": weight_list,
         "string_array": st.lists(st.sampled_from([*NAMES, "", "x"]), max_size=3),
+        "integer_array": st.lists(st.integers(-2, 4), max_size=3),
     }
     return st.one_of(by_kind[kind], junk) if kind != "double_array" else st.one_of(
         by_kind[kind], junk, st.lists(st.lists(number, max_size=3), max_size=3))
@@ -239,21 +236,21 @@ parameter_dict = st.dictionaries(
 def test_controller_parameters_raise_only_parameter_errors_and_any_accepted_set_works(values,
                                                                                       seed):
     try:
-        config = ControllerConfig.from_parameters(values)
+        config = controller_config(values)
     except ParameterError as error:
         text = str(error)
         assert "\n" not in text and text.startswith(f"parameter '{error.name}' = ")
         return
     try:
         design = design_for(config)
-    except LqDesignError as error:
+    except (LqDesignError, ParameterError) as error:
         assert "\n" not in str(error)
         return
     assert design.is_stable and np.all(np.isfinite(design.K))
-    servo = ServoController(design.K, config.acceleration_limits)
-    sup = Supervisor(config, servo)
+    servo = ServoController(design.K, config.sagittal.acceleration_limits)
+    sup = OnePlane(config, servo)
     rng = np.random.default_rng(seed)
-    lim1, lim2 = config.acceleration_limits
+    lim1, lim2 = config.sagittal.acceleration_limits
     dt = 1.0 / config.control_rate_hz
     names = list(config.joint_names)
     for k in range(50):
@@ -304,7 +301,7 @@ def test_a_parameter_that_overflows_the_model_or_design_is_a_parameter_error(nam
     """Out of scale is a ParameterError naming the parameter, never a ValueError,
     LinAlgError or OverflowError (which the nodes turned into a traceback and exit 1)."""
     with pytest.raises(ParameterError) as caught:
-        design_for(ControllerConfig.from_parameters({name: value}))
+        design_for(controller_config({name: value}))
     _shape_of_the_line(caught.value, names)
     assert where in str(caught.value)
 
@@ -321,14 +318,14 @@ def test_huge_masses_together_name_a_mass():
 def test_the_model_check_is_where_robot_parameters_are_built():
     """The plant's config (which builds no LQ design) refuses a model overflow too."""
     with pytest.raises(ParameterError, match=r"^parameter 'robot\.l1' = 1e\+154: out of scale"):
-        PlantConfig.from_parameters({"robot.l1": 1e154})
+        plant_config({"robot.l1": 1e154})
 
 
 def test_extreme_but_representable_robots_still_design():
     """The check refuses only what overflows: these extremes give finite stable designs."""
     for values in ({"robot.l1": 1e-300}, {"robot.m1": 1e308}, {"robot.g": 1e300},
                    {"robot.m1": 5e-324}):
-        design = design_for(ControllerConfig.from_parameters(values))
+        design = design_for(controller_config(values))
         assert design.is_stable and np.all(np.isfinite(design.K)), values
 
 

@@ -15,11 +15,11 @@ from reliability_support import assert_commands_safe, wait_settled
 from ros_harness import diagnostic_values
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
+from support.one_plane import OnePlane
 
+from zmp_balance.config import controller_config, plant_config
+from zmp_balance.control.controller import design_for
 from zmp_balance.control.law import ServoController
-from zmp_balance.control.supervisor import Supervisor
-from zmp_balance.nodes.controller import design_for
-from zmp_balance.params import ControllerConfig, PlantConfig
 from zmp_balance.plants.point_mass import PlantSimulator
 
 domain_id = ros_harness.domain_id
@@ -33,11 +33,11 @@ STEP = 0.15
 def simulate(limits, anti_windup: bool, seconds: float = 12.0):
     """Closed loop of the core objects: Supervisor at 500 Hz on the plant at 1 kHz (the
     plant's own limits wide, so only the controller's saturate). (time, true ZMP) samples."""
-    config = ControllerConfig.from_parameters({"acceleration_limits": list(limits)})
-    servo = ServoController(design_for(config).K, config.acceleration_limits,
+    config = controller_config({"acceleration_limits": list(limits)})
+    servo = ServoController(design_for(config).K, config.sagittal.acceleration_limits,
                             anti_windup=anti_windup)
-    sup = Supervisor(config, servo)
-    plant = PlantSimulator(PlantConfig.from_parameters({"acceleration_limits": [100.0, 100.0],
+    sup = OnePlane(config, servo)
+    plant = PlantSimulator(plant_config({"acceleration_limits": [100.0, 100.0],
                                                         "command_timeout": 10.0}))
     names = list(config.joint_names)
     sup.on_reference(STEP)

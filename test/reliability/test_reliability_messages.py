@@ -23,7 +23,7 @@ from ros_harness import diagnostic_values, point
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 
-from zmp_balance.nodes.controller import WARN_PERIOD
+from zmp_balance.control.controller import WARN_PERIOD
 
 pytestmark = [pytest.mark.dds, pytest.mark.slow]
 domain_id = ros_harness.domain_id

@@ -16,16 +16,17 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from ros_harness import diagnostic_values, parse_gain, tail
 
+from zmp_balance.config import controller_config
 from zmp_balance.control.design import (
     LqDesignError,
+    LqWeights,
     augment_servo,
     existence_min_eigenvalue,
     lq_servo,
     output_weighted_cost,
     two_mass_servo_design,
 )
-from zmp_balance.control.model import two_mass_model
-from zmp_balance.params import ControllerConfig, LqWeights, RobotParameters
+from zmp_balance.control.model import RobotParameters, two_mass_model
 
 domain_id = ros_harness.domain_id
 launcher = ros_harness.launcher
@@ -58,8 +59,9 @@ START_CASES = [
     ("controller", "weights.R_tilde", NON_SYMMETRIC_R, "must be symmetric"),
     ("controller", "weights.R_tilde", [-1.0, 0.01], "positive semidefinite"),
     # R̃ = 0 is a valid PSD weight, but R = DᵀWD + R̃ (rank 1) is then singular: the design
-    # refuses it; the line names the weights group and the rule of eq. (12).
-    ("controller", "weights", [0.0, 0.0], "R = D^T W D + R_tilde must be positive definite"),
+    # refuses it; the line names R̃ and the rule of eq. (12).
+    ("controller", "weights.R_tilde", [0.0, 0.0],
+     "R = D^T W D + R_tilde must be positive definite"),
     ("controller", "control_rate_hz", 0.0, "must be > 0"),
     ("controller", "control_rate_hz", -500.0, "must be > 0"),
     ("controller", "control_rate_hz", 1e9, "must be <= 2000 Hz: a rclpy control loop"),
@@ -136,9 +138,6 @@ def start_results(domain_id, tmp_path_factory):
                     text = "nan" if isinstance(value, float) and math.isnan(value) else value
                     process = nodes.start(node, "-p", f"{name}:={text}", params_file=None,
                                           expect_failure=True)
-                elif name == "weights":
-                    process = nodes.start(node, params_file=None, expect_failure=True,
-                                          parameters={"weights.R_tilde": value})
                 else:
                     process = nodes.start(node, params_file=None, expect_failure=True,
                                           parameters={name: value})
@@ -163,11 +162,10 @@ def test_a_bad_start_parameter_stops_the_process_with_one_line(case, start_resul
     line = lines[0]
     assert "[FATAL]" in line and f"[{node}]" in line, line
     assert f"parameter '{name}' = " in line, line
-    if name != "weights":
-        shown = _shown(value)
-        if isinstance(value, float) and math.isnan(value):
-            shown = "nan"
-        assert f"parameter '{name}' = {shown[:60]}" in line, line  # long values are cut
+    shown = _shown(value)
+    if isinstance(value, float) and math.isnan(value):
+        shown = "nan"
+    assert f"parameter '{name}' = {shown[:60]}" in line, line  # long values are cut
     assert rule in line, line
 
 
@@ -255,8 +253,9 @@ def test_runtime_updates_obey_the_same_rules_and_keep_the_gain(launcher, observe
         lambda items: diagnostic_values(items[-1][1]).get("gain_updates") == "2",
         processes=live, what="the re-designed gain")
     k1 = np.array(parse_gain(diagnostic_values(updated[-1][1])["gain_K"]))
-    one_mass = ControllerConfig.from_parameters({"robot.l2": 0.0, "allow_l2_zero": True})
-    assert np.allclose(k1, two_mass_servo_design(one_mass.robot, one_mass.weights, 500.0).K,
+    one_mass = controller_config({"robot.l2": 0.0, "allow_l2_zero": True})
+    plane = one_mass.sagittal
+    assert np.allclose(k1, two_mass_servo_design(plane.robot, plane.weights, 500.0).K,
                        rtol=1e-6)
     assert "Traceback" not in controller.stderr
 
@@ -328,6 +327,6 @@ def test_eq12_check_fires_when_a_weight_bypasses_validation():
 def test_a_singular_r_tilde_is_accepted_when_r_is_definite():
     """R̃ = diag[0, 0.01] is PSD; R = DᵀWD + R̃ is definite because D has an ankle entry. The
     design then exists (eq. 12 holds by the argument above) and is stable."""
-    config = ControllerConfig.from_parameters({"weights.R_tilde": [0.0, 0.01]})
-    design = two_mass_servo_design(config.robot, config.weights, 500.0)
+    config = controller_config({"weights.R_tilde": [0.0, 0.01]})
+    design = two_mass_servo_design(config.sagittal.robot, config.sagittal.weights, 500.0)
     assert design.is_stable and design.existence_min_eig >= -1e-9

@@ -31,7 +31,7 @@ from typing import Any, NoReturn
 
 import numpy as np
 
-from zmp_balance.params import RATE_LIMITS_HZ
+from zmp_balance.config.schema import SCHEMA_BY_NAME
 
 __all__ = ["main"]
 
@@ -94,10 +94,11 @@ def _finite_float(text: str) -> float:
 
 # Bounds of the arguments that size a computation, each with what a real loop or the memory
 # can honour. Without them --duration 1e9 asked numpy for 1e12 samples (MemoryError traceback).
-RATE_BOUNDS_HZ = (1.0, RATE_LIMITS_HZ["control_rate_hz"][0])
+_CONTROL_RATE = SCHEMA_BY_NAME["control_rate_hz"]
+RATE_BOUNDS_HZ = (1.0, float(_CONTROL_RATE.max_value))  # type: ignore[arg-type]
 RATE_WHY = ("below 1 Hz one control period outlasts the whole step response (closed-loop poles "
             "at 1-3 rad/s)",
-            RATE_LIMITS_HZ["control_rate_hz"][1] + " (the controller's control_rate_hz bound)")
+            _CONTROL_RATE.max_reason + " (the controller's control_rate_hz bound)")
 DURATION_BOUNDS_S = (1e-3, 600.0)
 DURATION_WHY = ("the output grid is 1 ms",
                 "600 s is 6e5 samples on the 1 ms grid (1.2e6 at 2 kHz, about 100 MB) and a ZMP "
@@ -164,10 +165,10 @@ def _rate_list(text: str) -> list[float]:
 
 
 def _config(path: str | None):
-    from zmp_balance.params import ControllerConfig, load_parameter_file
+    from zmp_balance.config import controller_config, load_parameter_file
 
     values = {} if path is None else load_parameter_file(path, "controller")
-    return ControllerConfig.from_parameters(values)
+    return controller_config(values)
 
 
 def _print_json(payload: dict[str, Any]) -> None:
@@ -215,10 +216,11 @@ def _cmd_design(args: argparse.Namespace) -> dict[str, Any]:
     from zmp_balance.control.design import two_mass_servo_design
 
     config = _config(args.params)
-    design = two_mass_servo_design(config.robot, config.weights, rate_hz=args.rate)
+    plane = config.sagittal
+    design = two_mass_servo_design(plane.robot, plane.weights, rate_hz=args.rate)
     payload = _design_payload(design, args.rate)
     if args.rates is not None:
-        base, rows = discretization_report(config.robot, config.weights, args.rates)
+        base, rows = discretization_report(plane.robot, plane.weights, args.rates)
         payload["discrete_report"] = {
             "continuous_linear": base,
             "rates": [{"rate_hz": r.rate_hz, "gain_change": r.gain_change,
@@ -232,7 +234,7 @@ def _cmd_design(args: argparse.Namespace) -> dict[str, Any]:
 
 
 def _print_design(payload: dict[str, Any], config) -> None:
-    r = config.robot
+    r = config.sagittal.robot
     kind = payload["design"]
     where = "" if kind == "continuous" else f" at {payload['rate_hz']:g} Hz (ZOH, Van Loan cost)"
     print(f"LQ servo, two-mass model (m1 {r.m1:g} kg, m2 {r.m2:g} kg, l1 {r.l1:g} m, "
@@ -282,15 +284,16 @@ def _cmd_simulate(args: argparse.Namespace) -> dict[str, Any]:
     rate = args.rate
     if args.plant == "nonlinear" and rate is None:
         rate = config.control_rate_hz
+    plane = config.sagittal
     if rate is None:
-        design = two_mass_servo_design(config.robot, config.weights)
+        design = two_mass_servo_design(plane.robot, plane.weights)
         result = simulate_linear(design, reference, duration=args.duration)
         controller = "continuous"
     else:
-        design = two_mass_servo_design(config.robot, config.weights, rate_hz=rate)
-        result = simulate_sampled(design, config.robot, reference, duration=args.duration,
+        design = two_mass_servo_design(plane.robot, plane.weights, rate_hz=rate)
+        result = simulate_sampled(design, plane.robot, reference, duration=args.duration,
                                   rate_hz=rate, physics_rate_hz=physics_rate_for(rate),
-                                  zmp_model=args.plant, limits=config.acceleration_limits)
+                                  zmp_model=args.plant, limits=plane.acceleration_limits)
         controller = f"discrete at {rate:g} Hz"
     payload: dict[str, Any] = {"plant": args.plant, "controller": controller,
                                "rate_hz": rate, "reference": args.reference,
@@ -355,8 +358,7 @@ def _cmd_zeros(args: argparse.Namespace) -> dict[str, Any]:
         transmission_zeros,
         zero_case_table,
     )
-    from zmp_balance.control.model import one_mass_model, two_mass_model
-    from zmp_balance.params import RobotParameters
+    from zmp_balance.control.model import RobotParameters, one_mass_model, two_mass_model
 
     if args.table:
         rows = zero_case_table(g=args.g)
@@ -437,7 +439,7 @@ def _cmd_sensitivity(args: argparse.Namespace) -> dict[str, Any]:
     from zmp_balance.control.design import one_mass_servo_design, two_mass_servo_design
 
     config = _config(args.params)
-    robot, w = config.robot, config.weights
+    robot, w = config.sagittal.robot, config.sagittal.weights
     q = math.sqrt(robot.g / robot.l1)
     q_tilde = np.diag(w.Q_tilde)
     designs = {
@@ -466,7 +468,7 @@ def _cmd_sensitivity(args: argparse.Namespace) -> dict[str, Any]:
     if args.plot:
         from zmp_balance.analysis.comparison import direct_term_weights
         from zmp_balance.analysis.plots import plot_sensitivity
-        from zmp_balance.params import LqWeights
+        from zmp_balance.control.design import LqWeights
 
         fast = direct_term_weights(robot, LqWeights(W=1000.0, Q_tilde=[1, 1, 0.01, 0.01, 5e4, 1],
                                                     R_tilde=[1.0, 0.01]), 1e5)
@@ -499,9 +501,9 @@ def _cmd_compare(args: argparse.Namespace) -> dict[str, Any]:
     from zmp_balance.analysis.comparison import head_to_head
 
     config = _config(args.params)
-    rows = head_to_head(config.robot)
+    rows = head_to_head(config.sagittal.robot)
     payload: dict[str, Any] = {
-        "step": 0.1, "zero": math.sqrt(config.robot.g / config.robot.l1),
+        "step": 0.1, "zero": math.sqrt(config.sagittal.robot.g / config.sagittal.robot.l1),
         "rows": [row.as_dict() for row in rows],
         "note": ("bound_one_mass = (1 - 0.02) * 0.1 / (exp(q t_s) - 1): least undershoot of any "
                  "one-mass loop settling (2 %) by t_s; binds the one-mass rows only"),
@@ -528,10 +530,9 @@ def _compare_plot(config, path: str):
     from zmp_balance.analysis.comparison import direct_term_weights
     from zmp_balance.analysis.plots import plot_head_to_head
     from zmp_balance.analysis.simulation import simulate_linear
-    from zmp_balance.control.design import one_mass_servo_design, two_mass_servo_design
-    from zmp_balance.params import LqWeights
+    from zmp_balance.control.design import LqWeights, one_mass_servo_design, two_mass_servo_design
 
-    robot = config.robot
+    robot = config.sagittal.robot
     fast = LqWeights(W=1000.0, Q_tilde=[1.0, 1.0, 0.01, 0.01, 5e4, 1.0], R_tilde=[1.0, 0.01])
     loops = [
         ("one-mass, W=1000, qz=5000", one_mass_servo_design(robot.l1, robot.g)),
@@ -658,7 +659,7 @@ def _parser() -> _Parser:
 def main(argv: Sequence[str] | None = None) -> int:
     """Run ``zmp_analysis``; returns the exit status (0, or 2 on bad input)."""
     from zmp_balance.control.design import LqDesignError
-    from zmp_balance.params import ParameterError
+    from zmp_balance.errors import ParameterError
 
     try:
         args = _parser().parse_args(argv)

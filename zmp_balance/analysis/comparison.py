@@ -45,9 +45,13 @@ import numpy as np
 
 from zmp_balance.analysis.simulation import Reference, simulate_linear
 from zmp_balance.analysis.zeros import transmission_zeros
-from zmp_balance.control.design import LqDesign, one_mass_servo_design, two_mass_servo_design
-from zmp_balance.control.model import two_mass_output_matrices
-from zmp_balance.params import LqWeights, RobotParameters
+from zmp_balance.control.design import (
+    LqDesign,
+    LqWeights,
+    one_mass_servo_design,
+    two_mass_servo_design,
+)
+from zmp_balance.control.model import RobotParameters, two_mass_output_matrices
 
 __all__ = [
     "ComparisonRow",

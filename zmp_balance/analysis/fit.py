@@ -46,8 +46,9 @@ from pathlib import Path
 
 import numpy as np
 
-from zmp_balance.params import LATERAL_PREFIX as PARAMS_LATERAL_PREFIX
-from zmp_balance.params import ParameterError, RobotParameters
+from zmp_balance.config.schema import LATERAL_PREFIX as PARAMS_LATERAL_PREFIX
+from zmp_balance.control.model import RobotParameters
+from zmp_balance.errors import ParameterError
 
 __all__ = [
     "LATERAL_PREFIX",

@@ -29,10 +29,11 @@ from dataclasses import dataclass
 import numpy as np
 
 from zmp_balance.analysis.simulation import StepMetrics, step_metrics
+from zmp_balance.config import controller_config
 from zmp_balance.control.design import two_mass_servo_design
 from zmp_balance.control.law import ServoController
-from zmp_balance.control.model import nonlinear_zmp
-from zmp_balance.params import LATERAL_ZMP_SIGN, ControllerConfig, RobotParameters
+from zmp_balance.control.model import LATERAL_ZMP_SIGN, RobotParameters, nonlinear_zmp
+from zmp_balance.control.options import ControllerConfig
 
 __all__ = ["CouplingCost", "coupled_run", "coupled_zmp", "coupling_cost", "decoupled_run",
            "rigid_body_cost", "rigid_body_mjcf", "rigid_body_run"]
@@ -94,11 +95,11 @@ class Run:
 
 def _run(config: ControllerConfig, step: tuple[float, float], duration: float,
          rate_hz: float, physics_rate_hz: float, coupled: bool) -> Run:
-    lateral = config.lateral
-    if lateral is None:
+    if len(config.planes) != 2:
         raise ValueError("needs planes [sagittal, lateral]")
+    sagittal, lateral = config.planes
     laws = [ServoController(two_mass_servo_design(c.robot, c.weights, rate_hz).K,
-                            c.acceleration_limits) for c in (config, lateral)]
+                            c.acceleration_limits) for c in config.planes]
     h = 1.0 / physics_rate_hz
     every = round(physics_rate_hz / rate_hz)
     steps = round(duration * physics_rate_hz)
@@ -108,8 +109,8 @@ def _run(config: ControllerConfig, step: tuple[float, float], duration: float,
 
     def measure(a: np.ndarray) -> tuple[float, float]:
         if coupled:
-            return coupled_zmp(config.robot, q, dq, a)
-        x = nonlinear_zmp(config.robot, q[0], q[1], dq[0], dq[1], a[0], a[1])
+            return coupled_zmp(sagittal.robot, q, dq, a)
+        x = nonlinear_zmp(sagittal.robot, q[0], q[1], dq[0], dq[1], a[0], a[1])
         p = nonlinear_zmp(lateral.robot, q[2], q[3], dq[2], dq[3], a[2], a[3])
         return x, LATERAL_ZMP_SIGN * p
 
@@ -178,7 +179,7 @@ def coupling_cost(config: ControllerConfig, step: tuple[float, float] = (0.1, 0.
 def main() -> None:
     """Print the coupling cost of the default robot (both planes the paper's) for a few
     steps of the reference (docs/planes.md): point masses, then MuJoCo rigid bodies."""
-    config = ControllerConfig.from_parameters({"planes": ["sagittal", "lateral"]})
+    config = controller_config({"planes": ["sagittal", "lateral"]})
     steps = ((0.02, 0.03), (0.05, 0.03), (0.1, 0.03), (0.15, 0.04))
     print("Point masses, 3-D chain (coupled) against the decoupled planes:")
     _table([coupling_cost(config, step) for step in steps])
@@ -228,16 +229,16 @@ def rigid_body_run(config: ControllerConfig, step: tuple[float, float] = (0.1, 0
     from the ankle F/T sensor (x = −τ_y / f_z, y = τ_x / f_z, world axes)."""
     import mujoco
 
-    lateral = config.lateral
-    if lateral is None:
+    if len(config.planes) != 2:
         raise ValueError("needs planes [sagittal, lateral]")
-    model = mujoco.MjModel.from_xml_string(rigid_body_mjcf(config.robot, radii,
+    sagittal = config.sagittal
+    model = mujoco.MjModel.from_xml_string(rigid_body_mjcf(sagittal.robot, radii,
                                                            1.0 / physics_rate_hz))
     data = mujoco.MjData(model)
     # qpos order: ankle_roll, ankle_pitch, waist_roll, waist_pitch; q here: θ1, θ2, φ1, φ2.
     order = [1, 3, 0, 2]
     laws = [ServoController(two_mass_servo_design(c.robot, c.weights, rate_hz).K,
-                            c.acceleration_limits) for c in (config, lateral)]
+                            c.acceleration_limits) for c in config.planes]
     h = 1.0 / physics_rate_hz
     every = round(physics_rate_hz / rate_hz)
     steps = round(duration * physics_rate_hz)

@@ -20,11 +20,14 @@ from typing import Any
 import numpy as np
 
 from zmp_balance.analysis.simulation import DEFAULT_STEP, StepMetrics, step_metrics
+from zmp_balance.config import controller_config, plant_config
 from zmp_balance.control.design import LqDesign, two_mass_servo_design
 from zmp_balance.control.law import ServoController
+from zmp_balance.control.model import RobotParameters
+from zmp_balance.control.options import ControllerConfig
 from zmp_balance.control.reference import ReferenceProfile
-from zmp_balance.params import ControllerConfig, PlantConfig, RobotParameters
 from zmp_balance.plants.base import PlantDivergedError, PlantEngine
+from zmp_balance.plants.options import PlantConfig
 
 __all__ = [
     "ClosedLoopRun",
@@ -81,9 +84,9 @@ def controller_design(config: ControllerConfig | None = None,
     """The controller node's gain (``design_for``): ``config``'s weights, discrete at
     ``control_rate_hz`` (or continuous for ``design: continuous``), for ``robot`` (default:
     ``config.robot``)."""
-    config = config or ControllerConfig.from_parameters({})
+    config = config or controller_config({})
     rate = config.control_rate_hz if config.design == "discrete" else None
-    return two_mass_servo_design(robot or config.robot, config.weights, rate)
+    return two_mass_servo_design(robot or config.sagittal.robot, config.sagittal.weights, rate)
 
 
 def closed_loop(plant: PlantEngine, design: LqDesign,
@@ -243,9 +246,9 @@ def robustness_table(variants: Sequence[tuple[str, float, float, float, str]] = 
     """Default 0.1 m step and the largest hip pushes (forward, backward) for MuJoCo plants
     that differ from the controller's model (:data:`VARIANTS`), all against the controller
     designed for the nominal robot (the node's defaults)."""
-    controller = ControllerConfig.from_parameters({})
+    controller = controller_config({})
     design = controller_design(controller)
-    base = PlantConfig.from_parameters({"engine": "mujoco"})
+    base = plant_config({"engine": "mujoco"})
     rate, limits = controller.control_rate_hz, controller.acceleration_limits
     rows = []
     for name, masses, lengths, upper, distribution in variants:

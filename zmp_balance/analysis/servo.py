@@ -33,11 +33,13 @@ from dataclasses import dataclass
 import numpy as np
 
 from zmp_balance.analysis.simulation import StepMetrics, step_metrics
+from zmp_balance.config import plant_config
 from zmp_balance.control.design import two_mass_servo_design
 from zmp_balance.control.interfaces import InterfaceLimits, SetpointIntegrator
 from zmp_balance.control.law import ServoController
+from zmp_balance.control.model import RobotParameters
 from zmp_balance.control.servo_design import ServoAwareLaw, servo_aware_design
-from zmp_balance.params import PlantConfig, RobotParameters
+from zmp_balance.plants.options import PlantConfig
 from zmp_balance.plants.servo import ServoConfig, ServoJointPlant
 
 __all__ = ["LoopResult", "largest_push", "lowest_bandwidth", "main", "simulate_servo_loop"]
@@ -65,7 +67,7 @@ class LoopResult:
 
 def _plant_config(robot: RobotParameters, acceleration_limits: tuple[float, float],
                   physics_rate_hz: float) -> PlantConfig:
-    return PlantConfig.from_parameters({
+    return plant_config({
         "robot.m1": robot.m1, "robot.m2": robot.m2, "robot.l1": robot.l1,
         "robot.l2": robot.l2, "robot.g": robot.g, "physics_rate_hz": physics_rate_hz,
         "acceleration_limits": list(acceleration_limits), "command_timeout": 10.0})

@@ -21,9 +21,8 @@ import scipy.linalg
 
 from zmp_balance.control.design import LqDesign
 from zmp_balance.control.law import ServoController
-from zmp_balance.control.model import linear_zmp, nonlinear_zmp
+from zmp_balance.control.model import RobotParameters, linear_zmp, nonlinear_zmp
 from zmp_balance.control.reference import ReferenceProfile
-from zmp_balance.params import RobotParameters
 
 __all__ = [
     "MAX_SAMPLES",

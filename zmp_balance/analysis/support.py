@@ -33,11 +33,13 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from zmp_balance.config import plant_config as _plant_config
+from zmp_balance.config.schema import SCHEMA_BY_NAME
 from zmp_balance.control.design import LqDesign, two_mass_servo_design
 from zmp_balance.control.law import ServoController
-from zmp_balance.control.model import hip_push_velocity
+from zmp_balance.control.model import RobotParameters, hip_push_velocity
 from zmp_balance.control.mpc import SupportMpc
-from zmp_balance.params import MPC_DEFAULT_JOINT_BOUNDS, MpcOptions, PlantConfig, RobotParameters
+from zmp_balance.plants.options import PlantConfig
 from zmp_balance.plants.point_mass import PlantSimulator
 from zmp_balance.plants.tipping import TippingPlant
 
@@ -57,7 +59,7 @@ __all__ = [
 
 MODES = ("lq", "mpc")
 
-JOINT_BOUNDS = MPC_DEFAULT_JOINT_BOUNDS
+JOINT_BOUNDS = tuple(SCHEMA_BY_NAME["mpc.joint_bounds"].default)
 """Joint angles [rad] the MPC keeps its prediction in (the ``mpc.joint_bounds`` default): where
 the linear ZMP (eq. 7) is still within a few mm of the nonlinear one, well inside the plant's
 joint_position_limits."""
@@ -98,7 +100,7 @@ class PushRun:
 
 
 def make_controller(mode: str, design: LqDesign, config: PlantConfig,
-                    zmp_margin: float = MpcOptions().zmp_margin,
+                    zmp_margin: float = SCHEMA_BY_NAME["mpc.zmp_margin"].default,
                     **mpc_options) -> ServoController | SupportMpc:
     """The LQ servo ('lq') or the support MPC ('mpc') with the plant's limits and foot."""
     if mode == "lq":
@@ -165,7 +167,7 @@ def run_closed_loop(controller: ServoController | SupportMpc, plant: PlantSimula
 
 def plant_config(**overrides) -> PlantConfig:
     """The plant simulator's defaults (nonlinear ZMP, 1 kHz physics) with ``overrides``."""
-    return PlantConfig.from_parameters(overrides)
+    return _plant_config(overrides)
 
 
 def push_run(mode: str, impulse: float, rate_hz: float = 500.0, tipping: bool = True,

@@ -339,8 +339,7 @@ def zero_case_table(m1: float = 30.0, m2: float = 40.0, l1: float = 1.0, l2: flo
     Symbolic entries use symbols under the case's constraint (m2 := m1, l2 := 0); the numeric
     check uses (m1, m2, l1, l2, g), with m2 := m1 and/or l2 := 0 as the case demands.
     """
-    from zmp_balance.control.model import two_mass_model
-    from zmp_balance.params import RobotParameters
+    from zmp_balance.control.model import RobotParameters, two_mass_model
 
     sp = _sympy()
     M1, L1, G = (sp.Symbol(k, positive=True) for k in ("m1", "l1", "g"))

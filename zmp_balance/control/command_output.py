@@ -1,10 +1,13 @@
 """The controller's last stage: the supervisor's acceleration command → the message's data.
 
 ``command_interface: acceleration`` passes the command through untouched (the node publishes
-the same numbers as before the interfaces existed). ``velocity`` and ``position`` integrate it
-with :class:`~zmp_balance.control.interfaces.SetpointIntegrator` into the setpoints a
-``forward_command_controller`` takes, with the servo lead when ``servo.lead`` is set. The
-rules around the :class:`~zmp_balance.control.supervisor.Supervisor` (docs/command_interfaces.md,
+the same numbers as before the interfaces existed). ``velocity`` and ``position`` integrate it,
+plane by plane, with a :class:`~zmp_balance.control.interfaces.SetpointIntegrator` into the
+setpoints a ``forward_command_controller`` takes, with the servo lead when ``servo.lead`` is
+set. Last, each model joint's value goes to the robot joints of its group
+(``PlaneJoints.fan_out``: s v, or q0 + s r for a position; the value itself for one joint of
+sign +1 and offset 0). The rules around each plane's
+:class:`~zmp_balance.control.supervisor.PlaneSupervisor` (docs/command_interfaces.md,
 "Using it"):
 
 * **Start.** The first tick that returns a command (waiting → active) re-initialises the
@@ -31,13 +34,13 @@ rules around the :class:`~zmp_balance.control.supervisor.Supervisor` (docs/comma
 from __future__ import annotations
 
 from collections.abc import Sequence
-from typing import Any
 
-from zmp_balance.control.interfaces import SetpointIntegrator
-from zmp_balance.control.supervisor import Mode
-from zmp_balance.params import ControllerConfig
+from zmp_balance.control.interfaces import InterfaceLimits, SetpointIntegrator
+from zmp_balance.control.model import SAGITTAL
+from zmp_balance.control.options import ControllerConfig, PlaneConfig
+from zmp_balance.control.supervisor import Mode, PlaneSupervisor, Supervisor
 
-__all__ = ["TOPICS", "CommandOutput"]
+__all__ = ["TOPICS", "CommandOutput", "PlaneOutput"]
 
 TOPICS = {"acceleration": "joint_acceleration_command",
           "velocity": "joint_velocity_command",
@@ -45,42 +48,45 @@ TOPICS = {"acceleration": "joint_acceleration_command",
 """The command topic of each interface (std_msgs/Float64MultiArray, joint_names order)."""
 
 
-class CommandOutput:
-    """Acceleration command → the data of the command message (see the module docstring)."""
+def interface_limits(plane: PlaneConfig) -> InterfaceLimits:
+    return InterfaceLimits(position=plane.position_limits, velocity=plane.velocity_limits,
+                           acceleration=plane.acceleration_limits)
 
-    def __init__(self, config: ControllerConfig) -> None:
-        self.interface = config.command_interface
-        self.topic = TOPICS[self.interface]
+
+class PlaneOutput:
+    """One plane's setpoints (see the module docstring); None integrator: acceleration."""
+
+    def __init__(self, plane: PlaneConfig, config: ControllerConfig) -> None:
+        options = config.output
+        self.interface = options.interface
         self.integrator: SetpointIntegrator | None = None
         if self.interface != "acceleration":
-            lead = config.servo_bandwidth_hz if config.servo_lead else None
+            lead = options.bandwidth_hz if options.servo_lead else None
             self.integrator = SetpointIntegrator(
-                self.interface, config.interface_limits, config.setpoint_leak_time_constant,
-                lead, config.servo_damping_ratio)
+                self.interface, interface_limits(plane), options.leak_time_constant,
+                lead, options.damping_ratio)
         self.clipped = False
         self.clipped_commands = 0
         self.resyncs = 0
         self.unsafe = 0
         self._mode = Mode.WAITING
         self._last = (0.0, 0.0)
-        self.configure(config)
+        self.configure(plane, config)
 
-    def configure(self, config: ControllerConfig) -> None:
+    def configure(self, plane: PlaneConfig, config: ControllerConfig) -> None:
         """(New) limits and timeout; the interface and the integrator's state stay."""
         self.period = 1.0 / config.control_rate_hz
-        self.timeout = config.state_timeout
-        self.resync_error = config.setpoint_resync_error
-        self.limits = config.interface_limits
+        self.resync_error = config.output.resync_error
+        self.limits = interface_limits(plane)
         if self.integrator is not None:
-            self.integrator.limits = config.interface_limits
+            self.integrator.limits = self.limits
 
-    def output(self, command: tuple[float, float], supervisor: Any, now: float
+    def output(self, u1: float, u2: float, sup: PlaneSupervisor, now: float
                ) -> tuple[float, float]:
-        """The values to publish for ``command``, the supervisor's output of this tick."""
+        """The plane's values to publish for its command (u1, u2) of this tick."""
         integrator = self.integrator
         if integrator is None:
-            return command
-        sup = supervisor
+            return u1, u2
         mode = sup.mode
         joints = (sup.theta1, sup.theta2, sup.dtheta1, sup.dtheta2)
         fresh = now - sup.state_time <= sup.timeout
@@ -90,8 +96,7 @@ class CommandOutput:
             integrator.reinitialise(*joints)
             self.resyncs += 1
         self._mode = mode
-        setpoint = integrator.update(command[0], command[1], self.period,
-                                     joints if fresh else None)
+        setpoint = integrator.update(u1, u2, self.period, joints if fresh else None)
         values = self._checked(setpoint.values)
         self.clipped = setpoint.clipped
         if setpoint.clipped:
@@ -100,7 +105,7 @@ class CommandOutput:
         return values
 
     def _far(self, joints: Sequence[float]) -> bool:
-        r = self.integrator.position
+        r = self.integrator.position  # type: ignore[union-attr]
         return max(abs(r[0] - joints[0]), abs(r[1] - joints[1])) > self.resync_error
 
     def _range(self, j: int) -> tuple[float, float]:
@@ -136,3 +141,44 @@ class CommandOutput:
             "setpoint_velocity": "[" + ", ".join(f"{x:.6g}" for x in integrator.velocity) + "]",
             "servo_lead": str(integrator.servo_lead_hz is not None).lower(),
         }
+
+
+class CommandOutput:
+    """The supervisor's command of every plane → the data of the command message, in the
+    robot joints' order (ControllerConfig.joint_names)."""
+
+    def __init__(self, config: ControllerConfig) -> None:
+        self.interface = config.output.interface
+        self.topic = TOPICS[self.interface]
+        self.planes = [PlaneOutput(plane, config) for plane in config.planes]
+        self._joints = [plane.joints for plane in config.planes]
+        self._names = config.plane_names
+        self._position = self.interface == "position"
+        self.size = len(config.joint_names)
+
+    @property
+    def clipped(self) -> bool:
+        return any(plane.clipped for plane in self.planes)
+
+    def configure(self, config: ControllerConfig) -> None:
+        for output, plane in zip(self.planes, config.planes, strict=True):
+            output.configure(plane, config)
+
+    def output(self, command: Sequence[float], supervisor: Supervisor, now: float
+               ) -> list[float]:
+        """The values to publish for ``command`` ([θ̈1, θ̈2] plane by plane), the supervisor's
+        output of this tick."""
+        data: list[float] = []
+        for k, (output, sup, joints) in enumerate(zip(self.planes, supervisor.planes,
+                                                      self._joints, strict=True)):
+            values = output.output(command[2 * k], command[2 * k + 1], sup, now)
+            data.extend(joints.fan_out(values, self._position))
+        return data
+
+    def diagnostics(self) -> dict[str, str]:
+        """Each plane's keys, the lateral plane's under ``lateral.``."""
+        out: dict[str, str] = {}
+        for output, name in zip(self.planes, self._names, strict=True):
+            prefix = "" if name == SAGITTAL else name + "."
+            out.update({prefix + k: v for k, v in output.diagnostics().items()})
+        return out

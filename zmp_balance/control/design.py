@@ -19,8 +19,9 @@ term is kept and the design converges to the continuous one as the period shrink
 from __future__ import annotations
 
 import dataclasses
+import math
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
@@ -29,14 +30,17 @@ import scipy.linalg
 from zmp_balance.control.model import (
     ROBOT_FIELDS,
     LinearSystem,
+    RobotParameters,
     decades_from,
     one_mass_model,
     two_mass_model,
 )
-from zmp_balance.params import SCHEMA_BY_NAME, LqWeights, ParameterError, RobotParameters
+from zmp_balance.errors import ParameterError, non_negative
 
 __all__ = [
+    "DEFAULT_CONTROL_RATE_HZ",
     "INPUT_NAMES",
+    "LqWeights",
     "DesignOverflowError",
     "STATE_NAMES",
     "LqDesign",
@@ -45,14 +49,95 @@ __all__ = [
     "augment_servo",
     "discrete_lq_servo",
     "lq_servo",
+    "parse_weight_matrix",
     "one_mass_servo_design",
     "output_weighted_cost",
     "riccati_residual",
     "two_mass_servo_design",
 ]
 
+DEFAULT_CONTROL_RATE_HZ = 500.0
+"""The control rate [Hz] the defaults are designed and measured at (the ``control_rate_hz``
+default); an out-of-scale design is blamed on another rate only if this one fixes it."""
+
 STATE_NAMES = ("theta1", "theta2", "dtheta1", "dtheta2", "z", "v")
 INPUT_NAMES = ("ddtheta1", "ddtheta2")
+
+
+def parse_weight_matrix(name: str, value: Any, size: int, *, positive_definite: bool = False
+                        ) -> np.ndarray:
+    """A weight from a flat list: ``size`` diagonal entries or ``size*size`` row-major entries.
+
+    The result is symmetric and positive semidefinite (definite if asked), else ParameterError.
+    """
+    try:
+        array = np.array(value, dtype=float)
+    except (TypeError, ValueError):
+        raise ParameterError(name, value, "must be a list of numbers") from None
+    if array.ndim == 2:
+        if array.shape != (size, size):
+            raise ParameterError(name, value, f"must be {size}x{size}, got {array.shape[0]}x"
+                                              f"{array.shape[1]}")
+        matrix = array
+    elif array.ndim == 1 and array.size == size:
+        matrix = np.diag(array)
+    elif array.ndim == 1 and array.size == size * size:
+        matrix = array.reshape(size, size)
+    else:
+        raise ParameterError(name, value, f"must have {size} (diagonal) or {size * size} "
+                                          f"(row-major {size}x{size}) elements, got {array.size}")
+    if not np.all(np.isfinite(matrix)):
+        raise ParameterError(name, value, "every element must be finite")
+    scale = max(1.0, float(np.max(np.abs(matrix))))
+    if not np.allclose(matrix, matrix.T, rtol=0.0, atol=1e-12 * scale):
+        raise ParameterError(name, value, "must be symmetric")
+    min_eig = float(np.min(np.linalg.eigvalsh(matrix)))
+    if positive_definite and min_eig <= 0.0:
+        raise ParameterError(name, value, f"must be positive definite (smallest eigenvalue "
+                                          f"{min_eig:.3g})")
+    if min_eig < -1e-12 * scale:
+        raise ParameterError(name, value, f"must be positive semidefinite (smallest eigenvalue "
+                                          f"{min_eig:.3g})")
+    matrix.setflags(write=False)
+    return matrix
+
+
+@dataclass(frozen=True)
+class LqWeights:
+    """Weights of the output-weighted LQ cost, eq. (11).
+
+    J = ∫ p W p + xᵀ Q̃ x + uᵀ R̃ u dt, with x = [θ1, θ2, θ̇1, θ̇2, z, v] and u = [θ̈1, θ̈2].
+    ``Q_tilde`` and ``R_tilde`` accept diagonals or full matrices. The defaults are the paper's:
+    W = 1000, Q̃ = diag[1, 1, 0.01, 0.01, 5000, 1], R̃ = diag[1, 0.01].
+    """
+
+    W: float = 1000.0
+    Q_tilde: Any = field(default_factory=lambda: [1.0, 1.0, 0.01, 0.01, 5000.0, 1.0])
+    R_tilde: Any = field(default_factory=lambda: [1.0, 0.01])
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "W", non_negative("weights.W", self.W))
+        q = np.asarray(self.Q_tilde, dtype=float)
+        r = np.asarray(self.R_tilde, dtype=float)
+        n = q.shape[0] if q.ndim == 2 else _side(q.size)
+        m = r.shape[0] if r.ndim == 2 else _side(r.size)
+        object.__setattr__(self, "Q_tilde", parse_weight_matrix("weights.Q_tilde", q, n))
+        object.__setattr__(self, "R_tilde", parse_weight_matrix("weights.R_tilde", r, m))
+
+    def __eq__(self, other: object) -> bool:
+        if not isinstance(other, LqWeights):
+            return NotImplemented
+        return (self.W == other.W and np.array_equal(self.Q_tilde, other.Q_tilde)
+                and np.array_equal(self.R_tilde, other.R_tilde))
+
+    __hash__ = None  # type: ignore[assignment]
+
+
+def _side(size: int) -> int:
+    """Side of a weight given as a flat list: a diagonal unless the size is a perfect square > 1
+    that only a full matrix explains (4 for 2x2, 36 for 6x6, 9 for 3x3)."""
+    root = math.isqrt(size)
+    return root if root * root == size and size in (4, 9, 36) else size
 
 
 class LqDesignError(ValueError):
@@ -309,7 +394,7 @@ def _blame(robot: RobotParameters, weights: LqWeights, rate_hz: float | None,
                            lambda n=name, d=default: _two_mass(
                                robot, dataclasses.replace(weights, **{n: d}), rate_hz)))
     if rate_hz is not None:
-        default = float(SCHEMA_BY_NAME["control_rate_hz"].default)
+        default = DEFAULT_CONTROL_RATE_HZ
         candidates.append(("control_rate_hz", rate_hz, default,
                            lambda d=default: _two_mass(robot, weights, d)))
     fixes = []

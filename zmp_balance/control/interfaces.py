@@ -74,8 +74,6 @@ import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 
-from zmp_balance.params import ParameterError
-
 __all__ = [
     "COMMAND_INTERFACES",
     "InterfaceLimits",
@@ -87,40 +85,15 @@ __all__ = [
 COMMAND_INTERFACES = ("acceleration", "velocity", "position")
 
 
-def _pair(name: str, value: Sequence[float]) -> tuple[float, float]:
-    try:
-        a, b = (float(x) for x in value)
-    except (TypeError, ValueError):
-        raise ParameterError(name, value, "must be two numbers [joint1, joint2]") from None
-    if not (math.isfinite(a) and math.isfinite(b) and a > 0.0 and b > 0.0):
-        raise ParameterError(name, value, "every limit must be finite and > 0")
-    return a, b
-
-
 @dataclass(frozen=True)
 class InterfaceLimits:
-    """Setpoint limits: ``position`` [θ1_min, θ1_max, θ2_min, θ2_max] rad, ``velocity``
-    [|θ̇1|, |θ̇2|] rad/s, ``acceleration`` [|θ̈1|, |θ̈2|] rad/s² (the controller's limits)."""
+    """Setpoint limits of a plane's two model joints: ``position`` [θ1_min, θ1_max, θ2_min,
+    θ2_max] rad, ``velocity`` [|θ̇1|, |θ̇2|] rad/s, ``acceleration`` [|θ̈1|, |θ̈2|] rad/s²
+    (the controller's limits; checked by the configuration)."""
 
-    position: tuple[float, float, float, float] = (-0.5, 0.5, -1.5, 1.5)
-    velocity: tuple[float, float] = (2.0, 4.0)
-    acceleration: tuple[float, float] = (10.0, 30.0)
-
-    def __post_init__(self) -> None:
-        try:
-            pos = tuple(float(x) for x in self.position)
-        except (TypeError, ValueError):
-            raise ParameterError("joint_position_limits", self.position,
-                                 "must be four numbers") from None
-        if (len(pos) != 4 or not all(math.isfinite(x) for x in pos)
-                or not (pos[0] < pos[1] and pos[2] < pos[3])):
-            raise ParameterError("joint_position_limits", self.position,
-                                 "must be [theta1_min, theta1_max, theta2_min, theta2_max], "
-                                 "finite, min < max")
-        object.__setattr__(self, "position", pos)
-        object.__setattr__(self, "velocity", _pair("velocity_limits", self.velocity))
-        object.__setattr__(self, "acceleration",
-                           _pair("acceleration_limits", self.acceleration))
+    position: tuple[float, float, float, float]
+    velocity: tuple[float, float]
+    acceleration: tuple[float, float]
 
     def position_range(self, joint: int) -> tuple[float, float]:
         return self.position[2 * joint], self.position[2 * joint + 1]
@@ -167,8 +140,8 @@ class SetpointIntegrator:
     """
 
     interface: str
-    limits: InterfaceLimits = field(default_factory=InterfaceLimits)
-    leak_time_constant: float = 1.0
+    limits: InterfaceLimits
+    leak_time_constant: float
     servo_lead_hz: tuple[float, float] | None = None
     servo_lead_damping: float = 0.7
     position: list[float] = field(default_factory=lambda: [0.0, 0.0])
@@ -178,27 +151,20 @@ class SetpointIntegrator:
 
     def __post_init__(self) -> None:
         if self.interface not in COMMAND_INTERFACES:
-            raise ParameterError("command_interface", self.interface,
-                                 f"must be one of {', '.join(COMMAND_INTERFACES)}")
+            raise ValueError(f"interface = {self.interface!r}: must be one of "
+                             f"{', '.join(COMMAND_INTERFACES)}")
         tau = float(self.leak_time_constant)
         if not (tau > 0.0):  # also refuses NaN; inf is allowed (no leak)
-            raise ParameterError("setpoint_leak_time_constant", self.leak_time_constant,
-                                 "must be > 0 s (inf: no leak)")
+            raise ValueError(f"leak_time_constant = {tau!r}: must be > 0 s (inf: no leak)")
         self.leak_time_constant = tau
         self._lead = None
         if self.servo_lead_hz is not None:
-            try:
-                f1, f2 = (float(x) for x in self.servo_lead_hz)
-            except (TypeError, ValueError):
-                raise ParameterError("servo.bandwidth_hz", self.servo_lead_hz,
-                                     "must be two numbers [joint1, joint2] in Hz") from None
+            f1, f2 = (float(x) for x in self.servo_lead_hz)
             zeta = float(self.servo_lead_damping)
-            if not all(math.isfinite(f) and f > 0.0 for f in (f1, f2)):
-                raise ParameterError("servo.bandwidth_hz", self.servo_lead_hz,
-                                     "every bandwidth must be finite and > 0 Hz")
-            if not (math.isfinite(zeta) and zeta > 0.0):
-                raise ParameterError("servo.damping_ratio", self.servo_lead_damping,
-                                     "must be > 0")
+            if not (all(math.isfinite(f) and f > 0.0 for f in (f1, f2))
+                    and math.isfinite(zeta) and zeta > 0.0):
+                raise ValueError(f"servo lead {self.servo_lead_hz!r} Hz, damping {zeta!r}: "
+                                 f"every bandwidth and the damping ratio must be > 0")
             omegas = (2.0 * math.pi * f1, 2.0 * math.pi * f2)
             if self.interface == "position":  # r_cmd = r + (2ζ/ω) w + a/ω²
                 self._lead = tuple((2.0 * zeta / w, 1.0 / (w * w)) for w in omegas)

@@ -27,10 +27,15 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from zmp_balance.params import ParameterError, RobotParameters
+from zmp_balance.errors import ParameterError, non_negative, positive
 
 __all__ = [
+    "LATERAL",
+    "LATERAL_ZMP_SIGN",
+    "PLANE_AXES",
     "ROBOT_FIELDS",
+    "SAGITTAL",
+    "RobotParameters",
     "LinearSystem",
     "check_finite_model",
     "decades_from",
@@ -43,6 +48,45 @@ __all__ = [
     "two_mass_output_matrices",
     "two_mass_transfer_function",
 ]
+
+
+SAGITTAL = "sagittal"
+LATERAL = "lateral"
+LATERAL_ZMP_SIGN = -1.0
+"""The lateral plane is the two-mass model of the sagittal plane in the roll angles, whose
+ZMP coordinate is p = LATERAL_ZMP_SIGN * y (docs/planes.md): a roll θ about +x takes a point
+at height z to y = −z sin θ (REP 103), where a pitch θ about +y takes it to x = +z sin θ."""
+PLANE_AXES: dict[str, tuple[int, float]] = {SAGITTAL: (0, 1.0), LATERAL: (1, LATERAL_ZMP_SIGN)}
+"""Each plane's ZMP coordinate on the floor: (axis, sign) with p = sign * (x, y)[axis]."""
+
+
+@dataclass(frozen=True)
+class RobotParameters:
+    """Two-mass inverted pendulum (paper Fig. 6): point masses at the link tips.
+
+    m1, m2: lower- and upper-body masses [kg]; l1: ankle to m1 [m]; l2: m1 to m2 [m]
+    (l2 = 0 collapses the model to the one-mass pendulum); g: gravity [m/s^2].
+    The defaults are the paper's (Sec. 4.3).
+    """
+
+    m1: float = 30.0
+    m2: float = 40.0
+    l1: float = 1.0
+    l2: float = 0.5
+    g: float = 9.81
+
+    def __post_init__(self) -> None:
+        for name, unit in (("m1", " (a mass in kg)"), ("m2", " (a mass in kg)"),
+                           ("l1", " (a length in m)"), ("g", " (gravity in m/s^2)")):
+            object.__setattr__(self, name, positive(f"robot.{name}", getattr(self, name), unit))
+        object.__setattr__(self, "l2", non_negative("robot.l2", self.l2, " (a length in m)"))
+        # Valid numbers can still overflow eq. (7) (l1 = 1e154: m1 l1² = inf).
+        check_finite_model(self)
+
+    @property
+    def total_mass(self) -> float:
+        return self.m1 + self.m2
+
 
 
 @dataclass(frozen=True)

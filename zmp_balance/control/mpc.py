@@ -53,8 +53,8 @@ import numpy as np
 
 from zmp_balance.control.design import LqDesign
 from zmp_balance.control.law import ControlOutput, ServoController
-from zmp_balance.control.model import linear_zmp, nonlinear_zmp
-from zmp_balance.params import MPC_DEFAULT_BLOCKS, ControllerConfig, RobotParameters
+from zmp_balance.control.model import RobotParameters, linear_zmp, nonlinear_zmp
+from zmp_balance.control.options import ControllerConfig
 
 __all__ = [
     "DEFAULT_BLOCKS",
@@ -75,7 +75,7 @@ DEFAULT_HORIZON = 1.2
 """Seconds over which the ZMP and command constraints are checked (about 3.5 / ω of the
 default robot, ω = sqrt(g / z_com): a capture is decided within it)."""
 
-DEFAULT_BLOCKS = MPC_DEFAULT_BLOCKS
+DEFAULT_BLOCKS = (0.002, 0.004, 0.008, 0.016, 0.03, 0.05, 0.08, 0.12, 0.2, 0.3)
 """Durations [s] over which the correction c is held; c = 0 (the LQ law) after their sum
 (the ``mpc.blocks`` default of the parameter schema)."""
 
@@ -308,15 +308,16 @@ def support_mpc_for(config: ControllerConfig, design: LqDesign,
     ``mpc.inject_failure_every`` > 0 wraps the solver in :class:`FailingSolver` (a test hook).
     Takes 30 / 64 / 110 ms at 200 / 500 / 1000 Hz: call it off the control path."""
     options = config.mpc
+    plane = config.sagittal
     solver = solver if solver is not None else daqp_solver()
     if options.inject_failure_every > 0:
         solver = FailingSolver(solver, options.inject_failure_every)
-    return SupportMpc(design, config.support_interval, config.acceleration_limits,
+    return SupportMpc(design, plane.support_interval, plane.acceleration_limits,
                       zmp_margin=options.zmp_margin, horizon=options.horizon,
                       blocks=options.blocks, solver=solver,
                       time_budget=options.time_budget / config.control_rate_hz,
-                      slack_weight=options.slack_weight, robot=config.robot,
-                      joint_bounds=options.joint_bounds)
+                      slack_weight=options.slack_weight, robot=plane.robot,
+                      joint_bounds=plane.mpc_joint_bounds)
 
 
 class SupportMpc:

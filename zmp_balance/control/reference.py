@@ -21,11 +21,28 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from zmp_balance.params import ParameterError, SetpointConfig
+from zmp_balance.errors import ParameterError
 
-__all__ = ["PROFILES", "ReferenceProfile"]
+__all__ = ["PROFILES", "ReferenceProfile", "SetpointConfig"]
 
 PROFILES = ("constant", "step", "ramp", "square", "sine")
+
+
+@dataclass(frozen=True)
+class SetpointConfig:
+    """The setpoint publisher's options: the profile (``profile``, ``value``, ``amplitude``,
+    ``offset`` [m], ``period``, ``step_time`` [s]), ``rate_hz``, the ``frame_id`` of its
+    points and the ``support_interval`` [m] it warns about."""
+
+    profile: str
+    value: float
+    amplitude: float
+    offset: float
+    period: float
+    step_time: float
+    rate_hz: float
+    frame_id: str
+    support_interval: tuple[float, float]
 
 
 @dataclass(frozen=True)

@@ -62,12 +62,13 @@ import numpy as np
 
 from zmp_balance.control.design import (
     LqDesign,
+    LqWeights,
     augment_servo,
     discrete_lq_servo,
     lq_servo,
 )
-from zmp_balance.control.model import LinearSystem, two_mass_output_matrices
-from zmp_balance.params import LqWeights, ParameterError, RobotParameters
+from zmp_balance.control.model import LinearSystem, RobotParameters, two_mass_output_matrices
+from zmp_balance.errors import ParameterError
 
 __all__ = [
     "ServoAwareLaw",

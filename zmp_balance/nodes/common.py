@@ -17,7 +17,7 @@ import math
 import os
 import signal
 import sys
-from collections.abc import Callable, Iterable, Mapping
+from collections.abc import Callable, Mapping
 from typing import Any
 
 import rclpy
@@ -29,14 +29,9 @@ from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.signals import SignalHandlerOptions
 
+from zmp_balance.config.schema import ROS_BUILTIN_PARAMETERS, ParamSpec, check_known, specs_for
 from zmp_balance.control.design import LqDesignError
-from zmp_balance.params import (
-    ROS_BUILTIN_PARAMETERS,
-    ParameterError,
-    ParamSpec,
-    check_known,
-    specs_for,
-)
+from zmp_balance.errors import ParameterError
 
 __all__ = [
     "COMMAND_QOS",
@@ -103,6 +98,7 @@ _EXPECTED = {
     "double": Parameter.Type.DOUBLE,
     "string": Parameter.Type.STRING,
     "double_array": Parameter.Type.DOUBLE_ARRAY,
+    "integer_array": Parameter.Type.INTEGER_ARRAY,
     "string_array": Parameter.Type.STRING_ARRAY,
 }
 
@@ -112,6 +108,7 @@ _TYPE_WORDS = {
     "double": "a number",
     "string": "a string",
     "double_array": "a list of numbers",
+    "integer_array": "a list of integers",
     "string_array": "a list of strings",
 }
 
@@ -155,7 +152,7 @@ def _descriptor(spec: ParamSpec, read_only: bool) -> ParameterDescriptor:
     if spec.choices:
         constraints = f"one of: {', '.join(spec.choices)}"
     descriptor = ParameterDescriptor(description=description, additional_constraints=constraints,
-                                     read_only=read_only or spec.read_only)
+                                     read_only=read_only)
     if spec.kind == "double" and (spec.min_value is not None or spec.max_value is not None):
         low = -math.inf if spec.min_value is None else float(spec.min_value)
         high = math.inf if spec.max_value is None else float(spec.max_value)
@@ -168,10 +165,9 @@ def _descriptor(spec: ParamSpec, read_only: bool) -> ParameterDescriptor:
     return descriptor
 
 
-def declare_parameters(node: Node, node_name: str, values: Mapping[str, Any],
-                       read_only: Iterable[str] = ()) -> None:
-    """Declare ``node_name``'s SCHEMA parameters with descriptors and the (validated) values."""
-    frozen = set(read_only)
+def declare_parameters(node: Node, node_name: str, values: Mapping[str, Any]) -> None:
+    """Declare ``node_name``'s SCHEMA parameters with descriptors and the (validated) values;
+    read-only unless the spec says the node takes a change while running (``live``)."""
     for spec in specs_for(node_name):
         value = values[spec.name]
         if spec.kind == "double":
@@ -181,7 +177,7 @@ def declare_parameters(node: Node, node_name: str, values: Mapping[str, Any],
         if spec.choices and value not in spec.choices:  # e.g. executor, which no config reads
             raise ParameterError(spec.name, value, f"must be one of {', '.join(spec.choices)}")
         try:
-            node.declare_parameter(spec.name, value, _descriptor(spec, spec.name in frozen),
+            node.declare_parameter(spec.name, value, _descriptor(spec, spec.read_only(node_name)),
                                    ignore_override=True)
         except ParameterException as error:
             raise ParameterError(spec.name, value, str(error)) from None

@@ -39,7 +39,8 @@ from zmp_balance.analysis.simulation import (
     simulate_sampled,
     step_metrics,
 )
-from zmp_balance.params import ControllerConfig, load_parameter_file
+from zmp_balance.config import controller_config, load_parameter_file, plant_config
+from zmp_balance.control.options import ControllerConfig
 from zmp_balance.tooling.processes import NodeProcess, config_path, dds_environment
 from zmp_balance.tooling.recording import McapRecorder
 
@@ -231,14 +232,15 @@ def main(argv: list[str] | None = None) -> int:
 
     params_file = args.params or config_path()
     try:
-        config = ControllerConfig.from_parameters(load_parameter_file(params_file, "controller"))
+        config = controller_config(load_parameter_file(params_file, "controller"))
     except (ValueError, FileNotFoundError) as error:
         print(f"demo: {error}", file=sys.stderr)
         return 2
-    low, high = config.support_interval
-    if not low + config.reference_margin <= args.step <= high - config.reference_margin:
+    low, high = config.sagittal.support_interval
+    margin = config.supervisor.reference_margin
+    if not low + margin <= args.step <= high - margin:
         print(f"demo: --step {args.step} m is outside the support interval "
-              f"[{low}, {high}] less the margin {config.reference_margin}", file=sys.stderr)
+              f"[{low}, {high}] less the margin {margin}", file=sys.stderr)
         return 2
     domain = args.domain_id if args.domain_id is not None else int(
         os.environ.get("ROS_DOMAIN_ID", 30 + os.getpid() % 70))
@@ -324,13 +326,12 @@ def _foot_summary(recorder: Recorder, engine: str) -> None:
 
 def _video(recorder: Recorder, params_file: Path, args, t_step: float) -> None:
     """robot.mp4/.gif and robot_still.png of the run, or one line saying why not."""
-    from zmp_balance.params import PlantConfig
     from zmp_balance.tooling import video
 
     try:
         values = load_parameter_file(params_file, "plant_simulator")
         values["engine"] = args.engine
-        plant = PlantConfig.from_parameters(values)
+        plant = plant_config(values)
         from zmp_balance.plants.mujoco import robot_mjcf
 
         mjcf = (Path(plant.mujoco.model_file).read_text() if plant.mujoco.model_file
@@ -384,11 +385,12 @@ def _report(recorder: Recorder, config: ControllerConfig, args, t_step: float) -
     rate = config.control_rate_hz
     from zmp_balance.control.design import two_mass_servo_design
 
-    design = two_mass_servo_design(config.robot, config.weights,
+    plane = config.sagittal
+    design = two_mass_servo_design(plane.robot, plane.weights,
                                    rate if config.design == "discrete" else None)
-    offline = simulate_sampled(design, config.robot, Reference("step", args.step),
+    offline = simulate_sampled(design, plane.robot, Reference("step", args.step),
                                duration=args.hold, rate_hz=rate,
-                               limits=config.acceleration_limits).metrics
+                               limits=plane.acceleration_limits).metrics
     in_loop = tc[(tc >= 0.0) & (tc <= args.hold)]
     achieved = (in_loop.size - 1) / (in_loop[-1] - in_loop[0]) if in_loop.size > 2 else math.nan
     rows = [

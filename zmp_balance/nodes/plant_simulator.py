@@ -75,23 +75,22 @@ from __future__ import annotations
 import math
 import os
 import signal
-import struct
 import threading
 import time
-from collections.abc import Sequence
 from typing import Any
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import PointStamped, PoseStamped, WrenchStamped
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.node import Node
-from rclpy.serialization import serialize_message
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Bool, Float64, Float64MultiArray
 from std_srvs.srv import Trigger
 
+from zmp_balance.config import PLANT, plant_config
 from zmp_balance.control.command_output import TOPICS
 from zmp_balance.control.supervisor import Throttle
+from zmp_balance.errors import ParameterError
 from zmp_balance.nodes.common import (
     EVENT_QOS,
     LATCHED_QOS,
@@ -103,14 +102,14 @@ from zmp_balance.nodes.common import (
     read_parameters,
     run,
 )
-from zmp_balance.params import PLANT, ParameterError, PlantConfig
+from zmp_balance.nodes.wire import CdrTemplate
 from zmp_balance.plants.base import PlantDivergedError, PlantEngine, PlantSample
+from zmp_balance.plants.options import PlantConfig
 from zmp_balance.plants.planes import PlanesPlant
 from zmp_balance.plants.point_mass import PlantSimulator
 from zmp_balance.plants.tipping import TippingPlant
 
-__all__ = ["FOOT_DIAGNOSTICS_RATE_HZ", "CdrTemplate", "PlantSimulatorNode", "make_engine",
-           "main"]
+__all__ = ["FOOT_DIAGNOSTICS_RATE_HZ", "PlantSimulatorNode", "make_engine", "main"]
 
 FOOT_DIAGNOSTICS_RATE_HZ = 5.0
 """Rate of the foot diagnostics [Hz]."""
@@ -120,43 +119,6 @@ TILT_WARN = math.radians(1.0)
 SLIP_WARN = 0.005
 """Foot diagnostics turn WARN above this tilt [rad] or slip [m], or out of contact; ERROR once
 fallen."""
-
-
-class CdrTemplate:
-    """A message serialized once by rclpy, then re-stamped and re-filled in place.
-
-    ``slots`` are setters: each one stores a sentinel double into the message; the offsets of
-    the sentinels in rclpy's serialization are where :meth:`pack` writes the values (in the
-    buffer's own byte order). The stamp is the first field of a stamped message: int32 sec,
-    uint32 nanosec right after the 4-byte encapsulation header. Publishing these bytes costs
-    a third of publishing the message (no Python-to-C conversion of every field).
-    """
-
-    def __init__(self, msg: Any, slots: Sequence[Any]) -> None:
-        sentinels = [float.fromhex(f"0x1.5a5a5a5a5a5a{i:x}p-1000") for i in range(len(slots))]
-        for slot, value in zip(slots, sentinels, strict=True):
-            slot(msg, value)
-        raw = serialize_message(msg)
-        if raw[0] != 0 or raw[1] > 1:
-            raise ValueError("not a plain CDR buffer")
-        order = "<" if raw[1] else ">"
-        self._stamp = struct.Struct(order + "iI")
-        self._double = struct.Struct(order + "d")
-        self.offsets = []
-        for value in sentinels:
-            pattern = self._double.pack(value)
-            offset = raw.find(pattern)
-            if offset < 0 or raw.find(pattern, offset + 1) >= 0:
-                raise ValueError("sentinel not found exactly once")
-            self.offsets.append(offset)
-        self.buffer = bytearray(raw)
-
-    def pack(self, sec: int, nanosec: int, values: Sequence[float]) -> bytes:
-        buffer, pack = self.buffer, self._double.pack_into
-        self._stamp.pack_into(buffer, 4, sec, nanosec)
-        for offset, value in zip(self.offsets, values, strict=True):
-            pack(buffer, offset, value)
-        return bytes(buffer)
 
 
 def make_engine(config: PlantConfig, start_time: float, warn: Any = None) -> PlantEngine:
@@ -241,30 +203,14 @@ def _set_zmp(msg: PointStamped, value: float) -> None:
 def _set_zmp_y(msg: PointStamped, value: float) -> None:
     msg.point.y = value
 
-READ_ONLY = (
-    "robot.m1", "robot.m2", "robot.l1", "robot.l2", "robot.g", "allow_l2_zero", "joint_names",
-    "support_interval", "frame_id", "physics_rate_hz", "publish_rate_hz", "zmp_model",
-    "initial_state", "acceleration_limits", "joint_position_limits", "command_timeout",
-    "timeout_damping", "noise.seed", "noise.joint_position_std", "noise.joint_velocity_std",
-    "noise.zmp_std", "engine", "mujoco.model_file", "mujoco.sole", "mujoco.torque_limits",
-    "mujoco.friction", "wrench_frame_id", "point_mass.tipping", "command_interface",
-    "servo.bandwidth_hz", "servo.damping_ratio", "servo.interpolation",
-    "servo.interpolation_period", "mujoco.servo_kp", "mujoco.servo_kd", "planes",
-    "lateral.robot.m1", "lateral.robot.m2", "lateral.robot.l1", "lateral.robot.l2",
-    "lateral.joint_names", "lateral.support_interval", "lateral.acceleration_limits",
-    "lateral.initial_state", "lateral.joint_position_limits")
-"""Everything but ``push.impulse`` and ``lateral.push.impulse`` is fixed after start (restart
-the simulator to change it)."""
-
-
 class PlantSimulatorNode(Node):
     def __init__(self, **kwargs: Any) -> None:
         super().__init__(PLANT, **kwargs)
 
     def setup(self) -> None:
         values = read_parameters(self, PLANT)
-        config = PlantConfig.from_parameters(values)
-        declare_parameters(self, PLANT, values, READ_ONLY)
+        config = plant_config(values)
+        declare_parameters(self, PLANT, values)
         self._values = values
         self._config = config
         # The plant's clock: seconds since start (monotonic), so its messages say "t = 2.5 s".
@@ -464,7 +410,7 @@ class PlantSimulatorNode(Node):
         # The writable ones (push.impulse) obey the same rules as at start.
         merged = {**self._values, **{p.name: plain(p.value) for p in parameters}}
         try:
-            PlantConfig.from_parameters(merged)
+            plant_config(merged)
         except ParameterError as error:
             return SetParametersResult(successful=False, reason=str(error))
         self._values = merged

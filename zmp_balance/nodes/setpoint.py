@@ -17,16 +17,11 @@ from typing import Any
 from geometry_msgs.msg import PointStamped
 from rclpy.node import Node
 
+from zmp_balance.config import SETPOINT, setpoint_config
 from zmp_balance.control.reference import ReferenceProfile
 from zmp_balance.nodes.common import LATCHED_QOS, declare_parameters, read_parameters, run
-from zmp_balance.params import SETPOINT, SetpointConfig
 
 __all__ = ["SetpointNode", "main"]
-
-READ_ONLY = ("profile", "value", "amplitude", "offset", "period", "step_time", "rate_hz",
-             "frame_id", "support_interval")
-"""The profile is fixed after start: restart the node (or publish zmp/reference yourself)."""
-
 
 class SetpointNode(Node):
     def __init__(self, **kwargs: Any) -> None:
@@ -34,9 +29,9 @@ class SetpointNode(Node):
 
     def setup(self) -> None:
         values = read_parameters(self, SETPOINT)
-        config = SetpointConfig.from_parameters(values)
+        config = setpoint_config(values)
         self._profile = ReferenceProfile.from_config(config)
-        declare_parameters(self, SETPOINT, values, READ_ONLY)
+        declare_parameters(self, SETPOINT, values)  # fixed after start: restart to change
         self._msg = PointStamped()
         self._msg.header.frame_id = config.frame_id
         self._pub = self.create_publisher(PointStamped, "zmp/reference", LATCHED_QOS)

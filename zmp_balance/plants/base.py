@@ -19,7 +19,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from zmp_balance.params import PlantConfig
+from zmp_balance.plants.options import PlantConfig
 
 __all__ = ["MAX_CATCH_UP", "FootState", "PlantDivergedError", "PlantEngine", "PlantSample"]
 

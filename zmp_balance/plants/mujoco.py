@@ -58,8 +58,9 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
-from zmp_balance.params import ParameterError, PlantConfig
+from zmp_balance.errors import ParameterError
 from zmp_balance.plants.base import FootState, PlantDivergedError, PlantEngine, PlantSample
+from zmp_balance.plants.options import PlantConfig
 
 __all__ = [
     "ARMATURE",

@@ -44,7 +44,7 @@ from dataclasses import replace
 import mujoco
 import numpy as np
 
-from zmp_balance.params import LATERAL_ZMP_SIGN, PlantConfig
+from zmp_balance.control.model import LATERAL_ZMP_SIGN
 from zmp_balance.plants.base import PlantDivergedError, PlantSample
 from zmp_balance.plants.mujoco import (
     _DIVERGENCE_WARNINGS,
@@ -53,6 +53,7 @@ from zmp_balance.plants.mujoco import (
     _with_noise,
     robot_mjcf,
 )
+from zmp_balance.plants.options import PlantConfig
 
 __all__ = ["MujocoPlanesPlant"]
 

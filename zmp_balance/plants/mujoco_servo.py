@@ -47,8 +47,9 @@ import math
 import mujoco
 import numpy as np
 
-from zmp_balance.params import ParameterError, PlantConfig
+from zmp_balance.errors import ParameterError
 from zmp_balance.plants.mujoco import MujocoPlant
+from zmp_balance.plants.options import PlantConfig
 from zmp_balance.plants.servo import DriveSetpoints, ServoConfig
 
 __all__ = ["MujocoServoPlant"]

@@ -22,8 +22,9 @@ from __future__ import annotations
 import math
 from dataclasses import replace
 
-from zmp_balance.params import LATERAL_ZMP_SIGN, PlantConfig
+from zmp_balance.control.model import LATERAL_ZMP_SIGN
 from zmp_balance.plants.base import PlantSample
+from zmp_balance.plants.options import PlantConfig
 from zmp_balance.plants.point_mass import PlantSimulator
 
 __all__ = ["PlanesPlant"]

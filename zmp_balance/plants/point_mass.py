@@ -31,9 +31,9 @@ from __future__ import annotations
 import math
 import random
 
-from zmp_balance.control.model import two_mass_output_matrices
-from zmp_balance.params import PlantConfig, RobotParameters
+from zmp_balance.control.model import RobotParameters, two_mass_output_matrices
 from zmp_balance.plants.base import MAX_CATCH_UP, FootState, PlantEngine, PlantSample
+from zmp_balance.plants.options import PlantConfig
 
 __all__ = ["MAX_CATCH_UP", "PlantSample", "PlantSimulator", "ground_wrench"]
 

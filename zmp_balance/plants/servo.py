@@ -36,7 +36,8 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from zmp_balance.params import ParameterError, PlantConfig
+from zmp_balance.errors import ParameterError
+from zmp_balance.plants.options import PlantConfig
 from zmp_balance.plants.point_mass import PlantSimulator
 
 __all__ = [

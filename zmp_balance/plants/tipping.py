@@ -33,8 +33,8 @@ from __future__ import annotations
 import math
 
 from zmp_balance.control.model import hip_push_velocity, nonlinear_zmp
-from zmp_balance.params import PlantConfig
 from zmp_balance.plants.base import FootState, PlantSample
+from zmp_balance.plants.options import PlantConfig
 from zmp_balance.plants.point_mass import PlantSimulator
 
 __all__ = ["DEFAULT_FALL_TILT", "TippingPlant", "edge_moment"]
