@@ -487,6 +487,15 @@ def test_the_urdf_as_imported_has_no_self_contact_at_qpos0_or_standing(urdf):
     assert set(urdf.geom_contype) == {1} and set(urdf.geom_conaffinity) == {1}
     assert at(urdf).ncon == 0
     assert at(urdf, stand_qpos(urdf)).ncon == 0
+    fromto = np.zeros(6)
+    for data in (at(urdf), at(urdf, stand_qpos(urdf))):  # at least 1 cm between them
+        for g in range(urdf.ngeom):
+            for h in range(g + 1, urdf.ngeom):
+                a, b = urdf.geom_bodyid[g], urdf.geom_bodyid[h]
+                if a == b or urdf.body_parentid[a] == b or urdf.body_parentid[b] == a:
+                    continue  # MuJoCo never collides a body with itself or its parent
+                gap = mujoco.mj_geomDistance(urdf, data, g, h, 1.0, fromto)
+                assert gap >= 0.01, (urdf.geom(g).name, urdf.geom(h).name, gap)
 
 
 # ---------------------------------------------------------------- (5) the stand pose, standing
@@ -561,13 +570,31 @@ def support_polygon(model: mujoco.MjModel, data: mujoco.MjData) -> ConvexHull:
     return ConvexHull(corners[:, :2])
 
 
-@pytest.mark.parametrize("twin", ["mjcf", "urdf"])
-def test_it_stands_on_joint_pd_drives(twin):
-    """From the stand pose, every hinge held by a PD drive of 10 Hz, critically damped
-    (kp = I w^2, kd = 2 zeta w I, I the joint's diagonal of the joint-space inertia, rotor
-    inertia included), torques clipped to the joint's limit, on a floor: 2 s standing still."""
-    spec = add_floor(mjcf_spec() if twin == "mjcf" else urdf_spec())
-    model = spec.compile()
+@dataclass
+class StandRun:
+    """What ``stand_on_pd_drives`` measured."""
+
+    warnings: list[int]            # mjData.warning counters at the end
+    pelvis_sink: float             # largest |pelvis z - start| [m]
+    pelvis_drift: float            # largest |pelvis x| [m]
+    cop_margin: float              # smallest distance of the CoP inside the support polygon [m]
+    cop_x: tuple[float, float]     # range of the CoP's x [m]
+    contacts_ok: bool              # every sole pad and nothing else on the floor at each sample
+    force_error: np.ndarray        # contacts' force - Newton-Euler force, last step [N]
+    zmp_error: np.ndarray          # contacts' CoP - ZMP of the motion, last step [m]
+    left_share: float              # left foot's share of the normal force, last step
+    gains: dict[str, tuple[float, float, float]]  # joint: (I, kp, kd)
+    com_x: np.ndarray              # the CoM's x after each step [m]
+
+
+def stand_on_pd_drives(twin: str, steps: int = 2000) -> StandRun:
+    """From the stand pose on a floor, every hinge held by a PD drive of 10 Hz, critically
+    damped (kp = I w^2, kd = 2 zeta w I, I the joint's diagonal of the joint-space inertia with
+    the rotor inertia), torques clipped to the joint's limit; ``steps`` steps of 1 ms, then one
+    more to compare the contacts with the ZMP of the motion. ``twin``: "mjcf", "urdf" (with
+    the design's rotor inertia) or "urdf_as_imported" (without)."""
+    spec = mjcf_spec() if twin == "mjcf" else urdf_spec(armature=twin == "urdf")
+    model = add_floor(spec).compile()
     model.opt.timestep = 0.001  # the plant simulator's physics rate
     qpos = stand_qpos(model)
     data = at(model, qpos)
@@ -585,36 +612,105 @@ def test_it_stands_on_joint_pd_drives(twin):
     z0 = data.xpos[pelvis][2]
     soles = {side: {model.geom(n).id for n in names} for side, names in SOLE_GEOMS.items()}
     weight = mujoco.mj_getTotalmass(model) * G
-    worst_z, worst_x, worst_margin = 0.0, 0.0, math.inf
-    for step in range(2000):
+
+    def drive() -> None:
         data.qfrc_applied[dadr] = np.clip(kp * (target - data.qpos[qadr]) - kd * data.qvel[dadr],
                                           low, high)
+
+    sink = drift = 0.0
+    com_x = np.zeros(steps)
+    margin, cop_x, contacts_ok = math.inf, [math.inf, -math.inf], True
+    for step in range(steps):
+        drive()
         mujoco.mj_step(model, data)
-        worst_z = max(worst_z, abs(data.xpos[pelvis][2] - z0))
-        worst_x = max(worst_x, abs(data.xpos[pelvis][0]))
+        sink = max(sink, abs(data.xpos[pelvis][2] - z0))
+        drift = max(drift, abs(data.xpos[pelvis][0]))
+        com_x[step] = data.subtree_com[0][0]  # of the state the step started from
         if step % 10 == 9:  # the contacts and forces of the state mj_step started from
             forces, points, touching = floor_contacts(model, data, floor)
-            assert set(touching) == soles["left"] | soles["right"], f"t = {data.time:.3f} s"
-            hull = support_polygon(model, data)
+            contacts_ok &= set(touching) == soles["left"] | soles["right"]
+            if not contacts_ok:  # fallen or lifted: no CoP to speak of
+                continue
             cop = centre_of_pressure(forces, points)
-            worst_margin = min(worst_margin, -(hull.equations @ [*cop, 1.0]).max())
-    assert all(w.number == 0 for w in data.warning), [w.number for w in data.warning]
-    assert worst_z < 0.01 and worst_x < 0.01  # the pelvis stays within 1 cm
-    assert worst_margin > 0.03  # the CoP stays 3 cm inside the two feet's support polygon
-    # the body sways slowly on the ankles' PD stiffness (ζ ≈ 0.1, docs/humanoid.md), so it is
-    # not at rest: one more step, the CoP of the floor contacts against the ZMP of the motion
-    # (Newton-Euler: the floor's force m (a + g) at p, moment about the CoM = dL/dt)
-    momentum_before = momenta(model, data)
-    data.qfrc_applied[dadr] = np.clip(kp * (target - data.qpos[qadr]) - kd * data.qvel[dadr],
-                                      low, high)
+            margin = min(margin, -(support_polygon(model, data).equations @ [*cop, 1.0]).max())
+            cop_x = [min(cop_x[0], cop[0]), max(cop_x[1], cop[0])]
+    # Newton-Euler over one more step: the floor's force is m (a + g) from the rate of the
+    # linear momentum; its moment about the CoM is the rate of the angular momentum L about the
+    # CoM, so at the CoP p on z = 0: p = c - (c_z F_xy + (dL_y, -dL_x)) / F_z
+    com, linear, angular = momenta(model, data)
+    drive()
     mujoco.mj_step(model, data)
     forces, points, touching = floor_contacts(model, data, floor)
-    (com, linear, angular), (_, linear_after, angular_after) = momentum_before, momenta(model, data)
+    _, linear_after, angular_after = momenta(model, data)
     force = (linear_after - linear) / model.opt.timestep + [0, 0, weight]
     torque = (angular_after - angular) / model.opt.timestep
     zmp = com[:2] - (com[2] * force[:2] + [torque[1], -torque[0]]) / force[2]
-    np.testing.assert_allclose(forces.sum(axis=0), force, rtol=0, atol=1e-5 * weight)
-    np.testing.assert_allclose(centre_of_pressure(forces, points), zmp, rtol=0, atol=1e-8)
-    for side in ("left", "right"):  # symmetric: half the weight on each foot
-        on_side = np.isin(touching, list(soles[side]))
-        assert forces[on_side, 2].sum() == pytest.approx(forces[:, 2].sum() / 2, rel=1e-9)
+    left = np.isin(touching, list(soles["left"]))
+    normal = forces[:, 2].sum()
+    return StandRun(
+        warnings=[w.number for w in data.warning], pelvis_sink=sink, pelvis_drift=drift,
+        cop_margin=margin, cop_x=(cop_x[0], cop_x[1]), contacts_ok=contacts_ok,
+        force_error=forces.sum(axis=0) - force,
+        zmp_error=centre_of_pressure(forces, points) - zmp if normal > 0 else np.full(2, np.nan),
+        left_share=forces[left, 2].sum() / normal if normal > 0 else math.nan,
+        gains={model.joint(j).name: (i, p, d) for j, i, p, d in zip(joints, inertia, kp, kd,
+                                                                      strict=True)},
+        com_x=com_x)
+
+
+@pytest.mark.parametrize("twin", ["mjcf", "urdf"])
+def test_it_stands_on_joint_pd_drives(twin):
+    """2 s on the PD drives (``stand_on_pd_drives``): standing still, on both feet."""
+    run = stand_on_pd_drives(twin)
+    assert run.warnings == [0] * len(run.warnings)  # MuJoCo resets an unstable step silently
+    assert run.contacts_ok  # both feet flat on the floor throughout, no limb on it
+    assert run.pelvis_sink < 0.01 and run.pelvis_drift < 0.01  # the pelvis stays within 1 cm
+    assert run.cop_margin > 0.03  # the CoP stays 3 cm inside the two feet's support polygon
+    # the body sways slowly on the ankles' PD stiffness (zeta ~ 0.1, docs/humanoid.md), so it
+    # is not at rest: the contacts against the Newton-Euler force and ZMP of the motion
+    weight = TOTAL_MASS * G
+    np.testing.assert_allclose(run.force_error, 0.0, rtol=0, atol=1e-5 * weight)
+    np.testing.assert_allclose(run.zmp_error, 0.0, rtol=0, atol=1e-8)
+    assert run.left_share == pytest.approx(0.5, rel=1e-9)  # symmetric: half on each foot
+
+
+def test_without_the_rotor_inertia_the_same_drives_let_it_fall():
+    # the URDF as imported: the ankle pitch's I is the foot's alone, kp = I w^2 ~ 33 N m/rad,
+    # far below the body's toppling stiffness per ankle, m g h / 2 ~ 210 N m/rad
+    run = stand_on_pd_drives("urdf_as_imported", steps=1000)
+    assert run.gains["left_ankle_pitch"][1] < 50.0
+    assert not run.contacts_ok and run.pelvis_sink > 0.1
+
+
+def sway(com_x: np.ndarray, dt: float = 0.001) -> tuple[float, float]:
+    """Period [s] and damping ratio of the CoM's fore-aft sway, from its turning points after
+    0.2 s (log decrement of successive half-swings about the mean of the last 2 s)."""
+    x = com_x[200:]
+    mean = x[-2000:].mean()
+    turns = [i for i in range(1, len(x) - 1) if (x[i] - x[i - 1]) * (x[i + 1] - x[i]) < 0]
+    period = 2 * float(np.mean(np.diff(turns))) * dt
+    amplitudes = np.abs(x[turns] - mean)
+    delta = 2 * float(np.mean(np.log(amplitudes[:-1] / amplitudes[1:])))  # per full period
+    return period, delta / math.sqrt(4 * math.pi**2 + delta**2)
+
+
+if __name__ == "__main__":  # the figures of docs/humanoid.md (PYTHONPATH=. python <this file>)
+    for twin in ("mjcf", "urdf"):
+        run = stand_on_pd_drives(twin)
+        print(f"{twin}: pelvis sink {run.pelvis_sink * 1e3:.2f} mm, drift "
+              f"{run.pelvis_drift * 1e3:.2f} mm, CoP margin {run.cop_margin * 1e3:.1f} mm, CoP x "
+              f"{run.cop_x[0] * 1e3:.1f}..{run.cop_x[1] * 1e3:.1f} mm, contacts ok "
+              f"{run.contacts_ok}, warnings {sum(run.warnings)}")
+        print(f"  force error {np.abs(run.force_error).max():.1e} N, ZMP error "
+              f"{np.abs(run.zmp_error).max():.1e} m, left share {run.left_share:.12f}")
+        for name in ("left_ankle_pitch", "left_ankle_roll", "left_knee", "left_hip_pitch",
+                     "torso_pitch"):
+            i, p, d = run.gains[name]
+            print(f"  {name}: I {i:.4f} kg m^2, kp {p:.0f} N m/rad, kd {d:.1f} N m s/rad")
+    long = stand_on_pd_drives("mjcf", steps=8000)
+    period, zeta = sway(long.com_x)
+    print(f"mjcf, 8 s: sway period {period:.2f} s, damping ratio {zeta:.3f}, final CoM x "
+          f"{long.com_x[-2000:].mean() * 1e3:.2f} mm, pelvis sink {long.pelvis_sink * 1e3:.2f} mm")
+    fall = stand_on_pd_drives("urdf_as_imported", steps=1000)
+    print(f"urdf as imported: ankle pitch kp {fall.gains['left_ankle_pitch'][1]:.1f} N m/rad, "
+          f"pelvis sink {fall.pelvis_sink:.2f} m in 1 s, contacts ok {fall.contacts_ok}")
