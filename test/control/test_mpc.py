@@ -110,7 +110,7 @@ def _pushed_state(impulse: float) -> np.ndarray:
 
 
 def test_unconstrained_step_is_the_servo_controllers_command_bit_for_bit():
-    mpc = SupportMpc(DESIGN, WIDE, (1e6, 1e6))
+    mpc = SupportMpc.one_plane(DESIGN, WIDE, (1e6, 1e6))
     servo = ServoController(DESIGN.K, (1e6, 1e6))
     rng = np.random.default_rng(1)
     for _ in range(100):
@@ -122,7 +122,7 @@ def test_unconstrained_step_is_the_servo_controllers_command_bit_for_bit():
 
 def test_qp_with_no_active_constraint_returns_zero_correction_to_solver_tolerance():
     # Through the solver (not the shortcut): a state whose LQ prediction is inside.
-    mpc = SupportMpc(DESIGN, WIDE, (1e6, 1e6))
+    mpc = SupportMpc.one_plane(DESIGN, WIDE, (1e6, 1e6))
     x = np.array([0.01, -0.02, 0.1, 0.2, 0.001, 0.0])
     c, status = mpc.correction(x, 0.0)
     assert status == "ok"
@@ -132,7 +132,7 @@ def test_qp_with_no_active_constraint_returns_zero_correction_to_solver_toleranc
 
 
 def test_a_push_the_lq_law_would_take_past_the_toe_is_kept_inside():
-    mpc = SupportMpc(DESIGN, SUPPORT, LIMITS, zmp_margin=0.01)
+    mpc = SupportMpc.one_plane(DESIGN, SUPPORT, LIMITS, zmp_margin=0.01)
     x = _pushed_state(20.0)
     assert not mpc.lq_prediction_ok(x, 0.0)  # the LQ law's predicted ZMP leaves the foot
     blower, bupper = mpc.bounds(x, 0.0)
@@ -140,7 +140,7 @@ def test_a_push_the_lq_law_would_take_past_the_toe_is_kept_inside():
     assert status == "ok" and mpc.last_slack == pytest.approx((0.0, 0.0), abs=1e-9)
     pred = mpc.prediction
     # The full solution: re-solve to get every block and check the predicted rows.
-    w, ok = mpc._solver.solve(blower, bupper)
+    w, ok = mpc.solver.solve(blower, bupper)
     y = pred.F @ x + pred.G @ w[:-2]
     assert ok and np.all(y[pred.zmp] <= 0.19 + 1e-7) and np.all(y[pred.zmp] >= -0.04 - 1e-7)
     assert abs(-DESIGN.K[0] @ x + c[0]) <= LIMITS[0] + 1e-9
@@ -199,7 +199,8 @@ def test_solver_fault_falls_back_to_the_limited_lq_law_and_is_counted(solver, ki
     if solver == "slow":
         solver = _Slow(clock)
     limits = (3.0, 8.0)  # tight, so the LQ law of these periods is clipped
-    mpc = SupportMpc(DESIGN, SUPPORT, limits, solver=solver, time_budget=0.5e-3, clock=clock)
+    mpc = SupportMpc.one_plane(DESIGN, SUPPORT, limits, solver=solver, time_budget=0.5e-3,
+                               clock=clock)
     servo = ServoController(DESIGN.K, limits)
     x = _pushed_state(30.0)
     clipped = 0
@@ -223,18 +224,18 @@ def test_solver_fault_falls_back_to_the_limited_lq_law_and_is_counted(solver, ki
 
 def test_bad_settings_are_rejected_in_one_line():
     with pytest.raises(ValueError, match="zmp_margin"):
-        SupportMpc(DESIGN, SUPPORT, LIMITS, zmp_margin=0.2)
+        SupportMpc.one_plane(DESIGN, SUPPORT, LIMITS, zmp_margin=0.2)
     with pytest.raises(ValueError, match="acceleration_limits"):
-        SupportMpc(DESIGN, SUPPORT, (10.0, math.inf))
+        SupportMpc.one_plane(DESIGN, SUPPORT, (10.0, math.inf))
     with pytest.raises(ValueError, match="discrete design"):
-        SupportMpc(two_mass_servo_design(), SUPPORT, LIMITS)
+        SupportMpc.one_plane(two_mass_servo_design(), SUPPORT, LIMITS)
     with pytest.raises(ValueError, match="time_budget"):
-        SupportMpc(DESIGN, SUPPORT, LIMITS, time_budget=0.0)
+        SupportMpc.one_plane(DESIGN, SUPPORT, LIMITS, time_budget=0.0)
 
 
 def test_set_limits_changes_the_command_rows_only_and_checks_first():
-    mpc = SupportMpc(DESIGN, SUPPORT, LIMITS)
-    fresh = SupportMpc(DESIGN, SUPPORT, (4.0, 12.0))
+    mpc = SupportMpc.one_plane(DESIGN, SUPPORT, LIMITS)
+    fresh = SupportMpc.one_plane(DESIGN, SUPPORT, (4.0, 12.0))
     mpc.set_limits((4.0, 12.0))
     assert np.array_equal(mpc.prediction.lo, fresh.prediction.lo)
     assert np.array_equal(mpc.prediction.hi, fresh.prediction.hi)
@@ -247,8 +248,8 @@ def test_set_limits_changes_the_command_rows_only_and_checks_first():
 def test_any_finite_state_gets_a_finite_limited_command():
     # Seeded sweep from gentle to wild states (beyond any recovery): always finite and within
     # the limits, and a fault-free solver never falls back.
-    mpc = SupportMpc(DESIGN, SUPPORT, LIMITS, robot=RobotParameters(),
-                     joint_bounds=(-0.3, 0.3, -0.7, 0.7))
+    mpc = SupportMpc.one_plane(DESIGN, SUPPORT, LIMITS, robot=RobotParameters(),
+                               joint_bounds=(-0.3, 0.3, -0.7, 0.7))
     rng = np.random.default_rng(21)
     for scale in (0.01, 0.1, 1.0, 10.0):
         for _ in range(30):
@@ -265,8 +266,9 @@ def test_injected_failures_hit_every_nth_solve_and_fall_back_exactly():
     from zmp_balance.control.mpc import FailingSolver
 
     every = 3
-    mpc = SupportMpc(DESIGN, SUPPORT, LIMITS, solver=FailingSolver(daqp_solver(), every))
-    reference = SupportMpc(DESIGN, SUPPORT, LIMITS)
+    mpc = SupportMpc.one_plane(DESIGN, SUPPORT, LIMITS,
+                               solver=FailingSolver(daqp_solver(), every))
+    reference = SupportMpc.one_plane(DESIGN, SUPPORT, LIMITS)
     servo = ServoController(DESIGN.K, LIMITS)
     x = _pushed_state(30.0)
     for k in range(1, 13):  # the push keeps the QP active in each of these periods
@@ -296,7 +298,7 @@ def test_support_mpc_for_reads_the_parameters():
     mpc = support_mpc_for(config, design)
     assert mpc.time_budget == pytest.approx(0.5e-3, rel=1e-12)  # half of 1 ms
     assert mpc.limits == (5.0, 20.0)
-    assert isinstance(mpc._solver, FailingSolver) and mpc._solver.every == 4
+    assert isinstance(mpc.solver, FailingSolver) and mpc.solver.every == 4
     zmp = mpc.prediction.zmp
     assert np.all(mpc.prediction.hi[zmp] == pytest.approx(0.2 - 0.002, abs=1e-15))
     assert np.all(mpc.prediction.lo[zmp] == pytest.approx(-0.05 + 0.002, abs=1e-15))

@@ -105,8 +105,8 @@ def make_controller(mode: str, design: LqDesign, config: PlantConfig,
         return ServoController(design.K, config.acceleration_limits)
     if mode == "mpc":
         options = {"robot": config.robot, "joint_bounds": JOINT_BOUNDS} | mpc_options
-        return SupportMpc(design, config.support_interval, config.acceleration_limits,
-                          zmp_margin=zmp_margin, **options)
+        return SupportMpc.one_plane(design, config.support_interval,
+                                    config.acceleration_limits, zmp_margin=zmp_margin, **options)
     raise ValueError(f"mode = {mode!r}: must be one of {', '.join(MODES)}")
 
 

@@ -300,64 +300,101 @@ def daqp_solver() -> QpSolver:
     return _Daqp()
 
 
-def support_mpc_for(config: ControllerConfig, design: LqDesign,
-                    solver: QpSolver | None = None) -> SupportMpc:
-    """The :class:`SupportMpc` of a controller's parameters (``balance_mode: mpc``): the
-    design's gain, ``support_interval``, ``acceleration_limits``, ``robot.*`` (the nonlinear
-    offset) and ``mpc.*``; ``mpc.time_budget`` × the period is the wall-time budget of a solve;
-    ``mpc.inject_failure_every`` > 0 wraps the solver in :class:`FailingSolver` (a test hook).
-    Takes 30 / 64 / 110 ms at 200 / 500 / 1000 Hz: call it off the control path."""
-    options = config.mpc
-    solver = solver if solver is not None else daqp_solver()
-    if options.inject_failure_every > 0:
-        solver = FailingSolver(solver, options.inject_failure_every)
-    return SupportMpc(design, config.support_interval, config.acceleration_limits,
-                      zmp_margin=options.zmp_margin, horizon=options.horizon,
-                      blocks=options.blocks, solver=solver,
-                      time_budget=options.time_budget / config.control_rate_hz,
-                      slack_weight=options.slack_weight, robot=config.robot,
-                      joint_bounds=options.joint_bounds)
+# -- planes, the support polygon and the QPs ----------------------------------------------------
+
+FLOOR_AXES = ("x", "y")
 
 
-class SupportMpc:
-    """u = −K x + c: the LQ servo corrected to keep the ZMP inside the foot (module docstring).
+@dataclass(frozen=True)
+class MpcPlane:
+    """One plane of a :class:`SupportMpc`: the two-mass servo of its joint pair.
 
-    Same calling form as :meth:`ServoController.step`. The integrators z, v and their
-    anti-windup are the :class:`ServoController`'s (``servo``), so with no constraint active the
-    command is the LQ servo's, bit for bit (the QP is not even run: the LQ prediction is checked
-    first). ``solver``: a :class:`QpSolver` (default DAQP). ``time_budget`` [s]: a longer solve
-    falls back to LQ for that period (None: never; a node uses a fraction of the period).
-    ``slack_weight``: exact-penalty weight [cost per m] of the soft ZMP rows (1 % of it per
-    rad/s² for the later command rows).
+    ``design``: the plane's discrete LqDesign (every plane of one MPC at the same dt).
+    ``acceleration_limits`` [θ̈1, θ̈2] [rad/s²]. ``support_interval`` [p_min, p_max] [m] in the
+    plane's ZMP coordinate p (the lateral plane's stored mirrored, p = −y); with a support
+    polygon it is not a constraint and may be None. ``joint_bounds`` [θ1_min, θ1_max, θ2_min,
+    θ2_max] [rad] of the prediction, or None. ``robot``: the plane's two-mass model for the
+    nonlinear ZMP offset, or None (the linear ZMP of eq. 7 alone). ``axis``, ``sign``: the
+    plane's map to the floor, floor coordinate ``axis`` = ``sign`` · p (sagittal: x, +1;
+    lateral: y, ``params.LATERAL_ZMP_SIGN`` = −1).
     """
 
-    def __init__(self, design: LqDesign, support_interval: tuple[float, float],
-                 acceleration_limits: tuple[float, float], zmp_margin: float = 0.01,
-                 horizon: float = DEFAULT_HORIZON, blocks: Sequence[float] = DEFAULT_BLOCKS,
-                 solver: QpSolver | None = None, time_budget: float | None = None,
-                 slack_weight: float = 1e4, anti_windup: bool = True,
-                 robot: RobotParameters | None = None,
-                 joint_bounds: Sequence[float] | None = None,
-                 clock: Callable[[], float] = time.perf_counter) -> None:
-        limits = (float(acceleration_limits[0]), float(acceleration_limits[1]))
-        if not all(math.isfinite(x) and x > 0.0 for x in limits):
-            raise ValueError(f"acceleration_limits must be finite and > 0, got {list(limits)}")
-        if not (math.isfinite(zmp_margin) and zmp_margin >= 0.0):
-            raise ValueError(f"zmp_margin = {zmp_margin!r}: must be a finite length >= 0 in m")
-        if time_budget is not None and not (math.isfinite(time_budget) and time_budget > 0.0):
-            raise ValueError(f"time_budget = {time_budget!r}: must be > 0 s or None")
-        self.design = design
-        self.servo = ServoController(design.K, limits, anti_windup)
-        self.prediction = build_prediction(design, support_interval, limits, zmp_margin,
-                                           horizon, blocks, joint_bounds)
-        self.robot = robot
-        self._zmp_rows = np.flatnonzero(self.prediction.zmp)
-        self.nonlinear_offset = 0.0
-        self.time_budget = time_budget
-        self.counters = MpcCounters()
-        self._clock = clock
-        self._limits = limits
-        pred = self.prediction
+    design: LqDesign
+    acceleration_limits: tuple[float, float]
+    support_interval: tuple[float, float] | None = None
+    joint_bounds: tuple[float, float, float, float] | None = None
+    robot: RobotParameters | None = None
+    axis: str = "x"
+    sign: float = 1.0
+
+    def __post_init__(self) -> None:
+        if self.axis not in FLOOR_AXES:
+            raise ValueError(f"plane axis = {self.axis!r}: must be 'x' or 'y'")
+        if self.sign not in (1.0, -1.0):
+            raise ValueError(f"plane sign = {self.sign!r}: must be +1 or -1 (p = sign * "
+                             f"{self.axis})")
+
+
+def polygon_half_planes(vertices: Sequence[Sequence[float]], margin: float = 0.0
+                        ) -> tuple[np.ndarray, np.ndarray]:
+    """(a, b) with unit outward normals a (E×2) and offsets b (E) such that the convex polygon
+    ``vertices`` [(x, y), ...] [m] (counterclockwise, floor frame) shrunk by ``margin`` [m] is
+    {X : a X <= b}. One edge per pair of consecutive vertices; ValueError (one line) for fewer
+    than 3 vertices, a non-finite one, a clockwise, non-convex or degenerate polygon, or a
+    margin that leaves nothing inside."""
+    v = np.asarray(vertices, dtype=float)
+    if v.ndim != 2 or v.shape[1] != 2 or v.shape[0] < 3:
+        raise ValueError(f"support polygon must be >= 3 vertices (x, y), got shape {v.shape}")
+    if not np.all(np.isfinite(v)):
+        raise ValueError("support polygon vertices must be finite")
+    d = np.roll(v, -1, axis=0) - v
+    length = np.hypot(d[:, 0], d[:, 1])
+    if np.any(length <= 1e-9):
+        raise ValueError("support polygon has repeated vertices")
+    turn = d[:, 0] * np.roll(d, -1, axis=0)[:, 1] - d[:, 1] * np.roll(d, -1, axis=0)[:, 0]
+    if not np.all(turn > 1e-12 * length * np.roll(length, -1)):
+        raise ValueError("support polygon must be convex with its vertices counterclockwise "
+                         "(every turn to the left)")
+    a = np.column_stack([d[:, 1], -d[:, 0]]) / length[:, None]  # right of each edge: outward
+    b = np.einsum("ij,ij->i", a, v) - float(margin)
+    # The largest circle inside the shrunk polygon (Chebyshev centre): none means empty.
+    from scipy.optimize import linprog  # build time only
+
+    lp = linprog(c=[0.0, 0.0, -1.0], A_ub=np.column_stack([a, np.ones(len(b))]), b_ub=b,
+                 bounds=[(None, None), (None, None), (None, None)], method="highs")
+    if lp.status != 0 or -lp.fun <= 0.0:
+        raise ValueError(f"zmp_margin = {margin!r} leaves nothing inside the support polygon")
+    return a, b
+
+
+def convex_hull(points: Sequence[Sequence[float]]) -> list[tuple[float, float]]:
+    """Counterclockwise convex hull [(x, y), ...] of floor points (e.g. the corners of both
+    soles in double support), collinear points dropped: a support polygon for
+    :class:`SupportMpc`."""
+    pts = sorted({(float(x), float(y)) for x, y in points})
+    if len(pts) < 3:
+        return pts
+
+    def half(seq):
+        out: list[tuple[float, float]] = []
+        for p in seq:
+            while len(out) >= 2 and ((out[-1][0] - out[-2][0]) * (p[1] - out[-2][1])
+                                     - (out[-1][1] - out[-2][1]) * (p[0] - out[-2][0])) <= 0:
+                out.pop()
+            out.append(p)
+        return out
+
+    lower, upper = half(pts), half(reversed(pts))
+    return lower[:-1] + upper[:-1]
+
+
+class _IntervalQp:
+    """The one-plane QP of a plane's own support interval (the rectangle, plane by plane).
+
+    Variables w = [c (nc), s_p, s_u]; rows: s_p >= 0, s_u >= 0, the hard rows (two-sided),
+    the soft rows' upper halves (y − s <= hi), their lower halves (y + s >= lo)."""
+
+    def __init__(self, pred: MpcPrediction, slack_weight: float, solver: QpSolver) -> None:
         nc = pred.G.shape[1]
         # Slack columns: s_p [m] on the ZMP rows, s_u [rad/s²] on the later command rows.
         # Rows are split in upper (y − s <= hi) and lower (y + s >= lo) halves.
@@ -370,28 +407,190 @@ class SupportMpc:
         # One two-sided row for each hard row, one one-sided row per side for each soft row.
         slack_rows = np.zeros((2, nc + 2))
         slack_rows[0, nc] = slack_rows[1, nc + 1] = 1.0  # s_p >= 0, s_u >= 0
-        self._a = np.vstack([slack_rows, a_up[hard], a_up[soft], a_lo[soft]])
-        self._rows = (np.flatnonzero(hard), np.flatnonzero(soft))
+        self.a = np.vstack([slack_rows, a_up[hard], a_up[soft], a_lo[soft]])
+        self.rows = (np.flatnonzero(hard), np.flatnonzero(soft))
         # Exact penalties [cost per m, per rad/s²] well above the multipliers a feasible
         # correction needs (about 1e2 per m for the default robot), plus a quadratic term that
         # keeps the QP strictly convex; kept moderate for the solver's conditioning.
-        self._w_p = slack_weight
-        self._w_u = slack_weight * 1e-2
+        w_p, w_u = slack_weight, slack_weight * 1e-2
         h = np.zeros((nc + 2, nc + 2))
         h[:nc, :nc] = pred.H
-        h[nc, nc] = self._w_p * 10.0
-        h[nc + 1, nc + 1] = self._w_u * 1e-1
+        h[nc, nc] = w_p * 10.0
+        h[nc + 1, nc + 1] = w_u * 1e-1
         f = np.zeros(nc + 2)
-        f[nc], f[nc + 1] = self._w_p, self._w_u
-        self._h, self._f = h, f
-        self._nc = nc
-        self._solver = solver if solver is not None else daqp_solver()
-        self._solver.setup(h, f, self._a)
-        self._inf = 1e30
+        f[nc], f[nc + 1] = w_p, w_u
+        self.h, self.f, self.nc = h, f, nc
+        self.solver = solver
+        solver.setup(h, f, self.a)
+
+    def bounds(self, pred: MpcPrediction, y0: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        hard, soft = self.rows
+        lo_h, hi_h = pred.lo[hard] - y0[hard], pred.hi[hard] - y0[hard]
+        ns = soft.size
+        inf = _INF
+        blower = np.concatenate([(0.0, 0.0), lo_h, np.full(ns, -inf), pred.lo[soft] - y0[soft]])
+        bupper = np.concatenate([(inf, inf), hi_h, pred.hi[soft] - y0[soft], np.full(ns, inf)])
+        return blower, bupper
+
+
+_INF = 1e30  # DAQP's infinite bound
+
+
+class _PolygonQp:
+    """The joint QP of two planes (x and y) under a support polygon.
+
+    Variables w = [c_0 (nc_0), c_1 (nc_1), s_poly, s_q0, s_u0, s_q1, s_u1]: both planes'
+    blocked corrections, one slack [m] for the polygon rows, per plane one [rad] for its joint
+    rows and one [rad/s²] for its later command rows. Rows: the slacks >= 0; each plane's
+    first command's limits (hard, two-sided); each plane's other command and joint rows
+    (soft, upper and lower halves); then, for each polygon edge e and each ZMP check row j
+    (right after and just before each check point's command),
+
+        a_e,x X_j + a_e,y Y_j − s_poly <= b_e − zmp_margin,
+        X_j = sign_x p_x,j(c_x),  Y_j = sign_y p_y,j(c_y),
+
+    the planes' predicted ZMPs mapped to the floor (one-sided). The cost is the sum of the
+    planes' LQ costs (block diagonal: the planes are decoupled) plus the slacks' penalties.
+    """
+
+    def __init__(self, planes: Sequence[PlaneMpc], a_edges: np.ndarray, b_edges: np.ndarray,
+                 slack_weight: float, solver: QpSolver) -> None:
+        self.order = tuple(next(i for i, p in enumerate(planes) if p.spec.axis == axis)
+                           for axis in FLOOR_AXES)
+        preds = [p.prediction for p in planes]
+        nz = {int(p.zmp.sum()) for p in preds}
+        if len(nz) != 1:
+            raise ValueError("the planes' predictions have different check points")
+        ncs = [p.G.shape[1] for p in preds]
+        self.c_cols = [sum(ncs[:i]) for i in range(len(planes))]
+        nc = sum(ncs)
+        n_slack = 1 + 2 * len(planes)
+        nw = nc + n_slack
+        self.s_poly = nc
+        self.s_cols = [(nc + 1 + 2 * i, nc + 2 + 2 * i) for i in range(len(planes))]
+        self.nc = nc
+        # Per plane: its hard rows, soft joint rows (on s_q) and soft command rows (on s_u).
+        self.plane_rows = []
+        up_blocks, lo_blocks, hard_blocks = [], [], []
+        for i, pred in enumerate(preds):
+            cols = slice(self.c_cols[i], self.c_cols[i] + ncs[i])
+            hard = np.flatnonzero(~(pred.soft_p | pred.soft_u))
+            soft = np.flatnonzero((pred.soft_p & ~pred.zmp) | pred.soft_u)
+            sq, su = self.s_cols[i]
+            g_hard = np.zeros((hard.size, nw))
+            g_hard[:, cols] = pred.G[hard]
+            g_up = np.zeros((soft.size, nw))
+            g_up[:, cols] = pred.G[soft]
+            g_lo = g_up.copy()
+            on_q = pred.soft_p[soft]
+            g_up[on_q, sq], g_lo[on_q, sq] = -1.0, 1.0
+            g_up[~on_q, su], g_lo[~on_q, su] = -1.0, 1.0
+            hard_blocks.append(g_hard), up_blocks.append(g_up), lo_blocks.append(g_lo)
+            self.plane_rows.append((hard, soft))
+        # Polygon rows, edge-major: coefficient of each plane's ZMP row in each edge.
+        ix, iy = self.order
+        self.zmp_rows = [np.flatnonzero(pred.zmp) for pred in preds]
+        self.coef_x = a_edges[:, 0] * planes[ix].spec.sign
+        self.coef_y = a_edges[:, 1] * planes[iy].spec.sign
+        gx = preds[ix].G[self.zmp_rows[ix]]
+        gy = preds[iy].G[self.zmp_rows[iy]]
+        n_e, n_z = len(b_edges), gx.shape[0]
+        g_poly = np.zeros((n_e, n_z, nw))
+        cx = slice(self.c_cols[ix], self.c_cols[ix] + ncs[ix])
+        cy = slice(self.c_cols[iy], self.c_cols[iy] + ncs[iy])
+        g_poly[:, :, cx] = self.coef_x[:, None, None] * gx[None]
+        g_poly[:, :, cy] = self.coef_y[:, None, None] * gy[None]
+        g_poly[:, :, self.s_poly] = -1.0
+        self.b_edges = np.asarray(b_edges, dtype=float)
+        slack_rows = np.zeros((n_slack, nw))
+        slack_rows[:, nc:] = np.eye(n_slack)
+        self.a = np.vstack([slack_rows, *hard_blocks, *up_blocks, *lo_blocks,
+                            g_poly.reshape(n_e * n_z, nw)])
+        self.n_slack, self.n_poly = n_slack, n_e * n_z
+        w_p, w_u = slack_weight, slack_weight * 1e-2  # as the one-plane QP's
+        h = np.zeros((nw, nw))
+        f = np.zeros(nw)
+        for i, pred in enumerate(preds):
+            cols = slice(self.c_cols[i], self.c_cols[i] + ncs[i])
+            h[cols, cols] = pred.H
+        for col in (self.s_poly, *(sq for sq, _ in self.s_cols)):
+            h[col, col], f[col] = w_p * 10.0, w_p
+        for _, su in self.s_cols:
+            h[su, su], f[su] = w_u * 1e-1, w_u
+        self.h, self.f = h, f
+        self.solver = solver
+        solver.setup(h, f, self.a)
+
+    def polygon_values(self, y0s: Sequence[np.ndarray]) -> np.ndarray:
+        """a_e · (X_j, Y_j) of every polygon row with c = 0 (edge-major)."""
+        ix, iy = self.order
+        zx = y0s[ix][self.zmp_rows[ix]]
+        zy = y0s[iy][self.zmp_rows[iy]]
+        return (self.coef_x[:, None] * zx[None, :] + self.coef_y[:, None] * zy[None, :]).ravel()
+
+    def lq_ok(self, preds: Sequence[MpcPrediction], y0s: Sequence[np.ndarray],
+              tol: float = 1e-9) -> bool:
+        for (hard, soft), pred, y0 in zip(self.plane_rows, preds, y0s, strict=True):
+            for rows in (hard, soft):
+                y = y0[rows]
+                if not (np.all(y >= pred.lo[rows] - tol) and np.all(y <= pred.hi[rows] + tol)):
+                    return False
+        bound = np.repeat(self.b_edges, self.zmp_rows[0].size)
+        return bool(np.all(self.polygon_values(y0s) <= bound + tol))
+
+    def bounds(self, preds: Sequence[MpcPrediction], y0s: Sequence[np.ndarray]
+               ) -> tuple[np.ndarray, np.ndarray]:
+        inf = _INF
+        hard_lo, hard_hi, up_hi, lo_lo = [], [], [], []
+        for (hard, soft), pred, y0 in zip(self.plane_rows, preds, y0s, strict=True):
+            hard_lo.append(pred.lo[hard] - y0[hard])
+            hard_hi.append(pred.hi[hard] - y0[hard])
+            up_hi.append(pred.hi[soft] - y0[soft])
+            lo_lo.append(pred.lo[soft] - y0[soft])
+        n_up = sum(x.size for x in up_hi)
+        poly_hi = np.repeat(self.b_edges, self.zmp_rows[0].size) - self.polygon_values(y0s)
+        blower = np.concatenate([np.zeros(self.n_slack), *hard_lo, np.full(n_up, -inf),
+                                 *lo_lo, np.full(self.n_poly, -inf)])
+        bupper = np.concatenate([np.full(self.n_slack, inf), *hard_hi, *up_hi,
+                                 np.full(n_up, inf), poly_hi])
+        return blower, bupper
+
+
+class PlaneMpc:
+    """One plane of a :class:`SupportMpc`: what a plane's Supervisor uses on its law.
+
+    ``servo``: the plane's :class:`ServoController` (integrators z, v, anti-windup, limits);
+    ``prediction``: its :class:`MpcPrediction`; ``counters``: its :class:`MpcCounters` (its
+    periods, the QPs its command needed, its fallbacks); ``last_correction``: c_0 [rad/s²] of
+    its latest command (zeros when the LQ law), ``last_corrections``: the whole blocked
+    correction of the latest accepted QP (blocks × 2; zeros when the LQ law), ``last_slack``:
+    (ZMP-and-joint slack [m, rad], later-command slack [rad/s²]) of that QP;
+    ``nonlinear_offset`` [m]: the nonlinear minus the linear ZMP held on its ZMP rows.
+    """
+
+    def __init__(self, spec: MpcPlane, zmp_margin: float, horizon: float,
+                 blocks: Sequence[float], anti_windup: bool) -> None:
+        limits = (float(spec.acceleration_limits[0]), float(spec.acceleration_limits[1]))
+        if not all(math.isfinite(x) and x > 0.0 for x in limits):
+            raise ValueError(f"acceleration_limits must be finite and > 0, got {list(limits)}")
+        self.spec = spec
+        self.design = spec.design
+        self.robot = spec.robot
+        self.servo = ServoController(spec.design.K, limits, anti_windup)
+        support = spec.support_interval if spec.support_interval is not None else (
+            -math.inf, math.inf)
+        self.prediction = build_prediction(spec.design, support, limits, zmp_margin, horizon,
+                                           blocks, spec.joint_bounds)
+        self._zmp_rows = np.flatnonzero(self.prediction.zmp)
+        self.nonlinear_offset = 0.0
+        self.counters = MpcCounters()
+        self._limits = limits
+        self.qp: _IntervalQp | None = None  # the rectangle's own QP (None with a polygon)
         self.last_correction = np.zeros(2)
+        self.last_corrections = np.zeros((len(self.prediction.block_steps), 2))
         self.last_slack = (0.0, 0.0)
 
-    # -- pass-throughs so a node can use it where it uses a ServoController ---------------------
+    # -- what the supervisor uses ----------------------------------------------------------
 
     @property
     def z(self) -> float:
@@ -433,74 +632,24 @@ class SupportMpc:
             v: float) -> tuple[float, float]:
         return self.servo.law(theta1, theta2, dtheta1, dtheta2, z, v)
 
-    # -- the period ---------------------------------------------------------------------------
+    # -- the prediction --------------------------------------------------------------------
 
-    def _outputs(self, x: np.ndarray, r: float) -> np.ndarray:
+    def outputs(self, x: np.ndarray, r: float) -> np.ndarray:
         """Predicted constraint rows with c = 0, the ZMP rows shifted by the nonlinear offset."""
         y0 = self.prediction.F @ x + self.prediction.e * r
         if self.nonlinear_offset:
             y0[self._zmp_rows] += self.nonlinear_offset
         return y0
 
-    def bounds(self, x: np.ndarray, r: float) -> tuple[np.ndarray, np.ndarray]:
-        """(blower, bupper) of the QP rows for state x and reference r."""
-        pred = self.prediction
-        y0 = self._outputs(x, r)
-        hard, soft = self._rows
-        lo_h, hi_h = pred.lo[hard] - y0[hard], pred.hi[hard] - y0[hard]
-        ns = soft.size
-        inf = self._inf
-        blower = np.concatenate([(0.0, 0.0), lo_h, np.full(ns, -inf), pred.lo[soft] - y0[soft]])
-        bupper = np.concatenate([(inf, inf), hi_h, pred.hi[soft] - y0[soft], np.full(ns, inf)])
-        return blower, bupper
-
     def lq_prediction_ok(self, x: np.ndarray, r: float, tol: float = 1e-9) -> bool:
-        """True when the LQ law (c = 0) keeps every predicted constraint."""
+        """True when the LQ law (c = 0) keeps every predicted row of the plane's own interval."""
         pred = self.prediction
-        y0 = self._outputs(x, r)
+        y0 = self.outputs(x, r)
         return bool(np.all(y0 >= pred.lo - tol) and np.all(y0 <= pred.hi + tol))
 
-    def correction(self, x: np.ndarray, r: float) -> tuple[np.ndarray | None, str]:
-        """c_0 from the QP, or (None, reason) on a failure."""
-        blower, bupper = self.bounds(x, r)
-        nc = self._nc
-        start = self._clock()
-        try:
-            w, ok = self._solver.solve(blower, bupper)
-        except Exception as error:
-            self.counters.record_time(self._clock() - start)
-            return None, f"error: {type(error).__name__}"
-        elapsed = self._clock() - start
-        self.counters.record_time(elapsed)
-        if not ok:
-            return None, "not optimal"
-        if w.shape != (nc + 2,) or not np.all(np.isfinite(w)):
-            return None, "non-finite"
-        if self.time_budget is not None and elapsed > self.time_budget:
-            return None, "overrun"
-        self.last_slack = (float(w[nc]), float(w[nc + 1]))
-        return w[:2], "ok"
-
-    def step(self, theta1: float, theta2: float, dtheta1: float, dtheta2: float, p: float,
-             p_ref: float, dt: float, freeze: bool = False) -> ControlOutput:
-        """Integrate over ``dt`` (as ServoController.step), then the constrained command.
-
-        Raises ValueError on a non-finite input or a negative dt (as ServoController).
-        """
-        servo_out = self.servo.step(theta1, theta2, dtheta1, dtheta2, p, p_ref, dt, freeze)
-        counters = self.counters
-        counters.periods += 1
-        try:
-            return self._constrained(servo_out, theta1, theta2, dtheta1, dtheta2, p_ref)
-        except Exception as error:  # e.g. a ZeroDivisionError of the nonlinear ZMP: LQ law
-            counters.fallbacks += 1
-            counters.failures += 1
-            counters.last_status = counters.last_fallback = f"error: {type(error).__name__}"
-            return servo_out
-
-    def _constrained(self, servo_out: ControlOutput, theta1: float, theta2: float,
-                     dtheta1: float, dtheta2: float, p_ref: float) -> ControlOutput:
-        counters = self.counters
+    def _begin(self, theta1: float, theta2: float, dtheta1: float, dtheta2: float
+               ) -> np.ndarray:
+        """The period's state x and nonlinear offset; the last correction cleared."""
         x = np.array([theta1, theta2, dtheta1, dtheta2, self.servo.z, self.servo.v])
         if self.robot is not None:
             # The linear ZMP (eq. 7) misses the links' centripetal terms, which after a push are
@@ -511,33 +660,445 @@ class SupportMpc:
             self.nonlinear_offset = offset if math.isfinite(offset) else 0.0
         self.last_correction = np.zeros(2)
         self.last_slack = (0.0, 0.0)
-        if self.lq_prediction_ok(x, p_ref):
-            counters.last_status = "lq"
-            return servo_out
-        counters.active += 1
-        c, status = self.correction(x, p_ref)
-        counters.last_status = status
-        if c is None:
-            counters.last_fallback = status
-            counters.fallbacks += 1
-            if status == "overrun":
-                counters.overruns += 1
-            else:
-                counters.failures += 1
-            return servo_out
+        return x
+
+    def _fallback(self, status: str) -> None:
+        counters = self.counters
+        counters.last_status = counters.last_fallback = status
+        counters.fallbacks += 1
+        if status == "overrun":
+            counters.overruns += 1
+        else:
+            counters.failures += 1
+
+    def _command(self, servo_out: ControlOutput, state: Sequence[float], c: np.ndarray,
+                 slack_used: bool) -> ControlOutput:
+        """u = −K x + c_0 clipped to the limits (the QP's solution accepted)."""
+        counters = self.counters
         counters.solved += 1
-        if self.last_slack[0] > 1e-6 or self.last_slack[1] > 1e-3:
+        if slack_used:
             counters.slack_used += 1
+        theta1, theta2, dtheta1, dtheta2 = state
         u1, u2 = self.servo.law(theta1, theta2, dtheta1, dtheta2, self.servo.z, self.servo.v)
         u1, u2 = u1 + float(c[0]), u2 + float(c[1])
         lim1, lim2 = self._limits
         if not (math.isfinite(u1) and math.isfinite(u2)):  # cannot happen with finite c; guard
-            counters.fallbacks += 1
-            counters.failures += 1
-            counters.last_status = counters.last_fallback = "non-finite"
+            self._fallback("non-finite")
             return servo_out
         saturated = not (abs(u1) <= lim1 and abs(u2) <= lim2)
         self.last_correction = np.array([float(c[0]), float(c[1])])
         u1 = lim1 if u1 > lim1 else (-lim1 if u1 < -lim1 else u1)
         u2 = lim2 if u2 > lim2 else (-lim2 if u2 < -lim2 else u2)
         return ControlOutput(u1, u2, saturated, servo_out.integrating)
+
+
+def _check_inputs(states: Sequence[Sequence[float]], zmps: Sequence[float],
+                  references: Sequence[float], dt: float, n: int) -> None:
+    if not (len(states) == len(zmps) == len(references) == n):
+        raise ValueError(f"{n} plane(s): need {n} states, ZMPs and references, got "
+                         f"{len(states)}, {len(zmps)}, {len(references)}")
+    values = [*(x for s in states for x in s), *zmps, *references, dt]
+    if any(len(s) != 4 for s in states) or not all(math.isfinite(x) for x in values) \
+            or dt < 0.0:
+        raise ValueError("controller input must be finite with dt >= 0")
+
+
+def support_mpc(planes: Sequence[MpcPlane], polygon: Sequence[Sequence[float]] | None = None,
+                *, zmp_margin: float, horizon: float = DEFAULT_HORIZON,
+                blocks: Sequence[float] = DEFAULT_BLOCKS, slack_weight: float = 1e4,
+                time_budget: float | None = 0.25, inject_failure_every: int = 0,
+                solver: QpSolver | Sequence[QpSolver] | None = None,
+                clock: Callable[[], float] = time.perf_counter) -> SupportMpc:
+    """A :class:`SupportMpc` from plain arguments (the ``mpc.*`` parameters' meanings).
+
+    ``time_budget``: fraction of the control period (the planes' design dt) a period's QP
+    solves may take (wall time by ``clock``), None: no budget. ``inject_failure_every`` > 0
+    wraps each QP's solver in :class:`FailingSolver` (a test hook). ``solver``: see
+    :class:`SupportMpc` (default DAQP per QP). Takes about 64 ms per plane at 500 Hz: call it
+    off the control path.
+    """
+    if time_budget is not None:
+        if not (math.isfinite(time_budget) and 0.0 < time_budget <= 1.0):
+            raise ValueError(f"time_budget = {time_budget!r}: must be a fraction of the control "
+                             f"period in (0, 1]")
+        dt = planes[0].design.dt if planes else None
+        if dt is None:
+            raise ValueError("SupportMpc needs a discrete design (two_mass_servo_design("
+                             "rate_hz=...))")
+        time_budget = time_budget * dt
+    if inject_failure_every > 0:
+        if solver is None:
+            count = 1 if polygon is not None else len(planes)
+            solver = [daqp_solver() for _ in range(count)]
+        inner = [solver] if isinstance(solver, QpSolver) else list(solver)
+        wrapped = [FailingSolver(s, inject_failure_every) for s in inner]
+        solver = wrapped[0] if isinstance(solver, QpSolver) else wrapped
+    return SupportMpc(planes, polygon, zmp_margin=zmp_margin, horizon=horizon, blocks=blocks,
+                      solver=solver, time_budget=time_budget, slack_weight=slack_weight,
+                      clock=clock)
+
+
+def support_mpc_for(config: ControllerConfig, design: LqDesign,
+                    solver: QpSolver | None = None) -> SupportMpc:
+    """The one-plane :class:`SupportMpc` of a controller's parameters (``balance_mode: mpc``):
+    the design's gain, ``support_interval``, ``acceleration_limits``, ``robot.*`` (the
+    nonlinear offset) and ``mpc.*``; ``mpc.time_budget`` × the period is the wall-time budget
+    of a solve; ``mpc.inject_failure_every`` > 0 wraps the solver in :class:`FailingSolver` (a
+    test hook). Takes 30 / 64 / 110 ms at 200 / 500 / 1000 Hz: call it off the control path."""
+    options = config.mpc
+    solver = solver if solver is not None else daqp_solver()
+    if options.inject_failure_every > 0:
+        solver = FailingSolver(solver, options.inject_failure_every)
+    return SupportMpc.one_plane(design, config.support_interval, config.acceleration_limits,
+                                zmp_margin=options.zmp_margin, horizon=options.horizon,
+                                blocks=options.blocks, solver=solver,
+                                time_budget=options.time_budget / config.control_rate_hz,
+                                slack_weight=options.slack_weight, robot=config.robot,
+                                joint_bounds=options.joint_bounds)
+
+
+class SupportMpc:
+    """u = −K x + c per plane: the LQ servos corrected to keep the ZMP inside the support.
+
+    ``planes``: one :class:`MpcPlane` per balanced plane (command order). ``polygon``: None,
+    each plane keeps its ZMP inside its own ``support_interval`` less ``zmp_margin`` (the foot's
+    rectangle: the planes separate, one QP per plane, each the one-plane QP); or the convex
+    support polygon [(x, y), ...] [m] in the floor frame, counterclockwise (e.g. the hull of
+    both soles in double support), which needs exactly two planes, axes x and y: one joint QP
+    over both planes' corrections keeps the floor point (sign_x p_x, sign_y p_y) of the
+    predicted ZMPs inside the polygon shrunk by ``zmp_margin`` along each edge's normal
+    (docs/support_constraints.md, *Two planes*).
+
+    ``step_planes`` once per control period. Each plane's integrators z, v and their
+    anti-windup are its :class:`ServoController`'s (``planes[i].servo``), so with no constraint
+    active every command is the LQ servo's, bit for bit (the QP is not even run: the LQ
+    prediction is checked first). ``planes[i]`` (:class:`PlaneMpc`) gives a plane's Supervisor
+    what it uses on its law: ``z``, ``v``, ``reset``, ``match_command``, ``set_limits``,
+    ``law``, ``gain``, ``limits``, ``counters``.
+
+    With one plane the MPC is also the law of one Supervisor, in the calling form of
+    :meth:`ServoController.step` (``step``, ``z``, ``v``, ``reset``, ... ``counters``, the
+    plane's); these raise (AttributeError / ValueError) on an MPC of several planes.
+
+    ``solver``: one :class:`QpSolver` per QP (a sequence: one per plane with the rectangle,
+    one with the polygon; a single solver where there is one QP); default DAQP.
+    ``time_budget`` [s]: a period's QP solves (wall time by ``clock``) beyond it fall back to
+    LQ: a plane whose solve ends past the budget, counted from the period's first solve, and
+    every later plane of the period (not solved) take the LQ law (None: no budget; a node uses
+    a fraction of the period). ``slack_weight``: exact-penalty weight [cost per m] of the soft
+    ZMP and joint rows (1 % of it per rad/s² for the later command rows).
+    """
+
+    def __init__(self, planes: Sequence[MpcPlane],
+                 polygon: Sequence[Sequence[float]] | None = None, *,
+                 zmp_margin: float = 0.01, horizon: float = DEFAULT_HORIZON,
+                 blocks: Sequence[float] = DEFAULT_BLOCKS,
+                 solver: QpSolver | Sequence[QpSolver] | None = None,
+                 time_budget: float | None = None, slack_weight: float = 1e4,
+                 anti_windup: bool = True,
+                 clock: Callable[[], float] = time.perf_counter) -> None:
+        planes = tuple(planes)
+        if not planes:
+            raise ValueError("SupportMpc needs at least one plane")
+        if not (math.isfinite(zmp_margin) and zmp_margin >= 0.0):
+            raise ValueError(f"zmp_margin = {zmp_margin!r}: must be a finite length >= 0 in m")
+        if time_budget is not None and not (math.isfinite(time_budget) and time_budget > 0.0):
+            raise ValueError(f"time_budget = {time_budget!r}: must be > 0 s or None")
+        if len({p.design.dt for p in planes}) != 1:
+            raise ValueError("every plane's design must be at the same rate (one control "
+                             "period)")
+        if polygon is not None:
+            axes = sorted(p.axis for p in planes)
+            if axes != ["x", "y"]:
+                raise ValueError(f"a support polygon needs two planes, axes x and y (it bounds "
+                                 f"the ZMP in x and y together), got axes {axes}")
+            a_edges, b_edges = polygon_half_planes(polygon, zmp_margin)
+        else:
+            for p in planes:
+                if p.support_interval is None:
+                    raise ValueError("without a support polygon every plane needs its "
+                                     "support_interval")
+        count = 1 if polygon is not None else len(planes)
+        if solver is None:
+            solvers = [daqp_solver() for _ in range(count)]
+        elif isinstance(solver, QpSolver):
+            if count != 1:
+                raise ValueError(f"{count} QPs (one per plane): give one solver per plane")
+            solvers = [solver]
+        else:
+            solvers = list(solver)
+            if len(solvers) != count:
+                raise ValueError(f"{count} QP(s) but {len(solvers)} solver(s)")
+        self.plane_mpcs = tuple(PlaneMpc(p, zmp_margin, horizon, blocks, anti_windup)
+                                for p in planes)
+        self.polygon = None if polygon is None else [tuple(map(float, v)) for v in polygon]
+        self.polygon_qp: _PolygonQp | None = None
+        if polygon is None:
+            for plane, s in zip(self.plane_mpcs, solvers, strict=True):
+                plane.qp = _IntervalQp(plane.prediction, slack_weight, s)
+        else:
+            self.polygon_qp = _PolygonQp(self.plane_mpcs, a_edges, b_edges, slack_weight,
+                                         solvers[0])
+        self.zmp_margin = float(zmp_margin)
+        self.time_budget = time_budget
+        self._clock = clock
+
+    @classmethod
+    def one_plane(cls, design: LqDesign, support_interval: tuple[float, float],
+                  acceleration_limits: tuple[float, float], zmp_margin: float = 0.01,
+                  horizon: float = DEFAULT_HORIZON, blocks: Sequence[float] = DEFAULT_BLOCKS,
+                  solver: QpSolver | None = None, time_budget: float | None = None,
+                  slack_weight: float = 1e4, anti_windup: bool = True,
+                  robot: RobotParameters | None = None,
+                  joint_bounds: Sequence[float] | None = None,
+                  clock: Callable[[], float] = time.perf_counter) -> SupportMpc:
+        """A one-plane MPC (the sagittal plane: axis x, sign +1), the arguments of the
+        single-plane MPC before planes existed."""
+        plane = MpcPlane(design, acceleration_limits, support_interval,
+                         None if joint_bounds is None else tuple(joint_bounds), robot)
+        return cls([plane], zmp_margin=zmp_margin, horizon=horizon, blocks=blocks,
+                   solver=solver, time_budget=time_budget, slack_weight=slack_weight,
+                   anti_windup=anti_windup, clock=clock)
+
+    @property
+    def planes(self) -> tuple[PlaneMpc, ...]:
+        return self.plane_mpcs
+
+    # -- the period ---------------------------------------------------------------------------
+
+    def step_planes(self, states: Sequence[Sequence[float]], zmps: Sequence[float],
+                    references: Sequence[float], dt: float, freeze: bool = False
+                    ) -> list[ControlOutput]:
+        """One control period of every plane: integrate z, v over ``dt`` [s] with each plane's
+        ServoController (as ``ServoController.step``), then the constrained commands.
+
+        ``states``: per plane (θ1, θ2, θ̇1, θ̇2) [rad, rad/s]; ``zmps``, ``references``: per
+        plane the measured ZMP p and the (clamped) reference p_ref [m] in the plane's
+        coordinate (the lateral plane's p = −y). Returns each plane's command, always finite
+        and within its limits. Raises ValueError on a non-finite input or a negative dt (before
+        any integrator moves).
+        """
+        planes = self.plane_mpcs
+        _check_inputs(states, zmps, references, dt, len(planes))
+        outs = [plane.servo.step(*state, p, r, dt, freeze)
+                for plane, state, p, r in zip(planes, states, zmps, references, strict=True)]
+        for plane in planes:
+            plane.counters.periods += 1
+        if self.polygon_qp is None:
+            spent = [0.0]  # QP time of this period so far [s], against the budget
+            return [self._constrained_interval(plane, out, state, r, spent)
+                    for plane, out, state, r in zip(planes, outs, states, references,
+                                                    strict=True)]
+        try:
+            return self._constrained_polygon(outs, states, references)
+        except Exception as error:  # e.g. a ZeroDivisionError of the nonlinear ZMP: LQ law
+            for plane in planes:
+                plane._fallback(f"error: {type(error).__name__}")
+            return outs
+
+    def _solve(self, qp: _IntervalQp | _PolygonQp, blower: np.ndarray, bupper: np.ndarray,
+               counters: Sequence[MpcCounters], spent: list[float]
+               ) -> tuple[np.ndarray | None, str]:
+        """w from ``qp``'s solver, or (None, reason); the solve time recorded in ``counters``
+        and added to ``spent``."""
+        budget = self.time_budget
+        if budget is not None and spent[0] > budget:
+            return None, "overrun"  # the period's budget is gone: not even tried
+        start = self._clock()
+        try:
+            w, ok = qp.solver.solve(blower, bupper)
+        except Exception as error:
+            elapsed = self._clock() - start
+            spent[0] += elapsed
+            for c in counters:
+                c.record_time(elapsed)
+            return None, f"error: {type(error).__name__}"
+        elapsed = self._clock() - start
+        for c in counters:
+            c.record_time(elapsed)
+        total = spent[0] + elapsed
+        spent[0] = total
+        if not ok:
+            return None, "not optimal"
+        if w.shape != (qp.h.shape[0],) or not np.all(np.isfinite(w)):
+            return None, "non-finite"
+        if budget is not None and total > budget:
+            return None, "overrun"
+        return w, "ok"
+
+    def _constrained_interval(self, plane: PlaneMpc, servo_out: ControlOutput,
+                              state: Sequence[float], p_ref: float, spent: list[float]
+                              ) -> ControlOutput:
+        try:
+            x = plane._begin(*state)
+            if plane.lq_prediction_ok(x, p_ref):
+                plane.counters.last_status = "lq"
+                plane.last_corrections = np.zeros_like(plane.last_corrections)
+                return servo_out
+            plane.counters.active += 1
+            w, status = self._interval_solution(plane, x, p_ref, spent)
+            plane.counters.last_status = status
+            if w is None:
+                plane._fallback(status)
+                return servo_out
+            nc = plane.qp.nc
+            plane.last_slack = (float(w[nc]), float(w[nc + 1]))
+            plane.last_corrections = np.array(w[:nc]).reshape(-1, 2)
+            used = plane.last_slack[0] > 1e-6 or plane.last_slack[1] > 1e-3
+            return plane._command(servo_out, state, w[:2], used)
+        except Exception as error:  # e.g. a ZeroDivisionError of the nonlinear ZMP: LQ law
+            plane._fallback(f"error: {type(error).__name__}")
+            return servo_out
+
+    def _interval_solution(self, plane: PlaneMpc, x: np.ndarray, r: float,
+                           spent: list[float]) -> tuple[np.ndarray | None, str]:
+        blower, bupper = plane.qp.bounds(plane.prediction, plane.outputs(x, r))
+        return self._solve(plane.qp, blower, bupper, [plane.counters], spent)
+
+    def _constrained_polygon(self, outs: list[ControlOutput],
+                             states: Sequence[Sequence[float]],
+                             references: Sequence[float]) -> list[ControlOutput]:
+        planes = self.plane_mpcs
+        qp = self.polygon_qp
+        assert qp is not None
+        xs = [plane._begin(*state) for plane, state in zip(planes, states, strict=True)]
+        y0s = [plane.outputs(x, r) for plane, x, r in zip(planes, xs, references, strict=True)]
+        preds = [plane.prediction for plane in planes]
+        if qp.lq_ok(preds, y0s):
+            for plane in planes:
+                plane.counters.last_status = "lq"
+                plane.last_corrections = np.zeros_like(plane.last_corrections)
+            return outs
+        for plane in planes:
+            plane.counters.active += 1
+        blower, bupper = qp.bounds(preds, y0s)
+        w, status = self._solve(qp, blower, bupper, [p.counters for p in planes], [0.0])
+        if w is None:
+            for plane in planes:
+                plane._fallback(status)
+            return outs
+        s_poly = float(w[qp.s_poly])
+        commands = []
+        for i, (plane, out, state) in enumerate(zip(planes, outs, states, strict=True)):
+            plane.counters.last_status = status
+            sq, su = qp.s_cols[i]
+            plane.last_slack = (max(s_poly, float(w[sq])), float(w[su]))
+            col = qp.c_cols[i]
+            nc = plane.prediction.G.shape[1]
+            plane.last_corrections = np.array(w[col:col + nc]).reshape(-1, 2)
+            used = plane.last_slack[0] > 1e-6 or plane.last_slack[1] > 1e-3
+            commands.append(plane._command(out, state, w[col:col + 2], used))
+        return commands
+
+    # -- one plane: the calling form of ServoController.step ---------------------------------
+
+    def _only(self) -> PlaneMpc:
+        if len(self.plane_mpcs) != 1:
+            raise AttributeError(f"a SupportMpc of {len(self.plane_mpcs)} planes has no "
+                                 f"one-plane API: use step_planes and planes[i]")
+        return self.plane_mpcs[0]
+
+    def step(self, theta1: float, theta2: float, dtheta1: float, dtheta2: float, p: float,
+             p_ref: float, dt: float, freeze: bool = False) -> ControlOutput:
+        """One plane: integrate over ``dt`` (as ServoController.step), then the constrained
+        command. Raises ValueError on a non-finite input or a negative dt (as ServoController),
+        and on an MPC of several planes (use :meth:`step_planes`)."""
+        if len(self.plane_mpcs) != 1:
+            raise ValueError(f"step is the one-plane form; this SupportMpc has "
+                             f"{len(self.plane_mpcs)} planes: use step_planes")
+        plane = self.plane_mpcs[0]
+        servo_out = plane.servo.step(theta1, theta2, dtheta1, dtheta2, p, p_ref, dt, freeze)
+        plane.counters.periods += 1
+        return self._constrained_interval(plane, servo_out, (theta1, theta2, dtheta1, dtheta2),
+                                          p_ref, [0.0])
+
+    @property
+    def counters(self) -> MpcCounters:
+        return self._only().counters
+
+    @counters.setter
+    def counters(self, counters: MpcCounters) -> None:
+        self._only().counters = counters
+
+    @property
+    def servo(self) -> ServoController:
+        return self._only().servo
+
+    @property
+    def design(self) -> LqDesign:
+        return self._only().design
+
+    @property
+    def robot(self) -> RobotParameters | None:
+        return self._only().robot
+
+    @property
+    def prediction(self) -> MpcPrediction:
+        return self._only().prediction
+
+    @property
+    def solver(self) -> QpSolver:
+        qp = self.polygon_qp if self.polygon_qp is not None else self._only().qp
+        assert qp is not None
+        return qp.solver
+
+    @property
+    def nonlinear_offset(self) -> float:
+        return self._only().nonlinear_offset
+
+    @property
+    def last_correction(self) -> np.ndarray:
+        return self._only().last_correction
+
+    @property
+    def last_slack(self) -> tuple[float, float]:
+        return self._only().last_slack
+
+    @property
+    def z(self) -> float:
+        return self._only().z
+
+    @property
+    def v(self) -> float:
+        return self._only().v
+
+    @property
+    def gain(self) -> np.ndarray:
+        return self._only().gain
+
+    @property
+    def limits(self) -> tuple[float, float]:
+        return self._only().limits
+
+    def reset(self, z: float = 0.0, v: float = 0.0) -> None:
+        self._only().reset(z, v)
+
+    def set_limits(self, limits: Sequence[float]) -> None:
+        self._only().set_limits(limits)
+
+    def match_command(self, theta1: float, theta2: float, dtheta1: float, dtheta2: float,
+                      u1: float, u2: float) -> bool:
+        return self._only().match_command(theta1, theta2, dtheta1, dtheta2, u1, u2)
+
+    def law(self, theta1: float, theta2: float, dtheta1: float, dtheta2: float, z: float,
+            v: float) -> tuple[float, float]:
+        return self._only().law(theta1, theta2, dtheta1, dtheta2, z, v)
+
+    def bounds(self, x: np.ndarray, r: float) -> tuple[np.ndarray, np.ndarray]:
+        """One plane: (blower, bupper) of the QP rows for state x and reference r."""
+        plane = self._only()
+        return plane.qp.bounds(plane.prediction, plane.outputs(x, r))
+
+    def lq_prediction_ok(self, x: np.ndarray, r: float, tol: float = 1e-9) -> bool:
+        """One plane: True when the LQ law (c = 0) keeps every predicted constraint."""
+        return self._only().lq_prediction_ok(x, r, tol)
+
+    def correction(self, x: np.ndarray, r: float) -> tuple[np.ndarray | None, str]:
+        """One plane: c_0 from the QP, or (None, reason) on a failure."""
+        plane = self._only()
+        w, status = self._interval_solution(plane, x, r, [0.0])
+        if w is None:
+            return None, status
+        nc = plane.qp.nc
+        plane.last_slack = (float(w[nc]), float(w[nc + 1]))
+        return w[:2], status
