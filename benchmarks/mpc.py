@@ -2,17 +2,28 @@
 
 Run: ``python -m benchmarks.mpc [--json FILE]`` from the repository root.
 
-For each control rate (200, 500, 1000 Hz) the MPC runs closed loop on the tipping point-mass
-plant through the pushes that keep its constraints busiest (hip pushes of +30 and −12 N·s, and
-the reference 0.3 m beyond the foot), and every QP solve (DAQP, warm: the working set of the
-period before) and every whole ``step`` (prediction check, QP, command) is timed. Figures are
-p50 / p99 / max in µs and p99 as a fraction of the period T, both as the thread's CPU time and as
-wall time; the target is p99 of the solve below a quarter of the period at 500 Hz.
+**One plane.** For each control rate (200, 500, 1000 Hz) the MPC runs closed loop on the
+tipping point-mass plant through the pushes that keep its constraints busiest (hip pushes of
++30 and −12 N·s, and the reference 0.3 m beyond the foot), and every QP solve (DAQP, warm: the
+working set of the period before) and every whole ``step`` (prediction check, QP, command) is
+timed. Figures are p50 / p99 / max in µs and p99 as a fraction of the period T, both as the
+thread's CPU time and as wall time; the target is p99 of the solve below a quarter of the
+period at 500 Hz.
 
-Then the first QPs recorded at 500 Hz are replayed through OSQP and ProxQP (dense), warm-started
-the same way, for the choice of solver: CPU time per solve, failures (not solved within 4000
-iterations at eps 1e-6), and the largest difference of the first correction c_0 from DAQP's.
-OSQP and ProxQP are optional (``pip install osqp proxsuite``); only DAQP is a requirement.
+**Two planes** (500 Hz): the same sagittal cases, each with a lateral one at the same time
+(hip pushes of +6 / −6 N·s in the lateral model's p = −y, i.e. towards −y / +y, and the
+reference y = −0.1 m beyond the 10 cm wide foot), on a tipping plant per plane, once with the
+foot's rectangle (one QP per plane) and once with the foot as a support polygon whose toe
+corners are cut by 3 cm (:data:`POLYGON`, 6 edges: one joint QP). Here the figure is the QP
+time of a period (both planes' solves with the rectangle, the joint solve with the polygon) and
+the whole ``step_planes``; each also as a ratio to the one-plane MPC's at 500 Hz measured in
+the same run (the baseline: the machine's speed and load cancel), p50 to p50 and p99 to p99.
+
+Then the first QPs recorded at 500 Hz (one plane) are replayed through OSQP and ProxQP
+(dense), warm-started the same way, for the choice of solver: CPU time per solve, failures (not
+solved within 4000 iterations at eps 1e-6), and the largest difference of the first correction
+c_0 from DAQP's. OSQP and ProxQP are optional (``pip install osqp proxsuite``); only DAQP is a
+requirement. ``--replay 0`` skips the replay.
 """
 
 from __future__ import annotations
@@ -26,32 +37,52 @@ from pathlib import Path
 
 import numpy as np
 
-from zmp_balance.analysis.support import make_controller, plant_config, run_closed_loop
+from zmp_balance.analysis.support import (
+    JOINT_BOUNDS,
+    clamp_reference,
+    make_controller,
+    plant_config,
+    run_closed_loop,
+)
 from zmp_balance.control.design import two_mass_servo_design
-from zmp_balance.control.mpc import QpSolver, daqp_solver
+from zmp_balance.control.model import hip_push_velocity
+from zmp_balance.control.mpc import MpcPlane, QpSolver, daqp_solver, support_mpc
+from zmp_balance.params import LATERAL, LATERAL_ZMP_SIGN, SAGITTAL, MpcOptions
 from zmp_balance.plants.tipping import TippingPlant
 
 RATES = (200.0, 500.0, 1000.0)
 CASES = (("push +30 N*s", 30.0, 0.0), ("push -12 N*s", -12.0, 0.0), ("reference 0.3 m", None, 0.3))
+PLANES_RATE = 500.0
+LATERAL_CASES = ((6.0, 0.0), (-6.0, 0.0), (None, 0.1))
+"""Per sagittal case: the lateral hip push [N·s] in p = −y (None: none) and reference p [m]."""
+POLYGON = ((-0.05, -0.05), (0.17, -0.05), (0.2, -0.02), (0.2, 0.02), (0.17, 0.05),
+           (-0.05, 0.05))
+"""The default foot [−0.05, 0.2] × [−0.05, 0.05] m with its toe corners cut by 3 cm (x, y)."""
 
 
 class Recording(QpSolver):
-    """Wraps a solver, timing each call and keeping the bounds for a replay."""
+    """Wraps a solver, timing each call (wall and the thread's CPU time, tagged with the
+    period ``tick[0]``) and keeping the bounds for a replay."""
 
-    def __init__(self, inner: QpSolver) -> None:
+    def __init__(self, inner: QpSolver, tick: list[int] | None = None) -> None:
         self.inner = inner
+        self.tick = tick if tick is not None else [0]
         self.bounds: list[tuple[np.ndarray, np.ndarray]] = []
         self.solutions: list[np.ndarray] = []
         self.wall: list[float] = []
+        self.cpu: list[float] = []
+        self.periods: list[int] = []
 
     def setup(self, h, f, a):
         self.problem = (h, f, a)
         self.inner.setup(h, f, a)
 
     def solve(self, blower, bupper):
-        start = time.perf_counter()
+        start, cpu = time.perf_counter(), time.thread_time()
         w, ok = self.inner.solve(blower, bupper)
+        self.cpu.append(time.thread_time() - cpu)
         self.wall.append(time.perf_counter() - start)
+        self.periods.append(self.tick[0])
         self.bounds.append((blower.copy(), bupper.copy()))
         self.solutions.append(np.array(w))
         return w, ok
@@ -64,6 +95,13 @@ def _stats(seconds: list[float], period: float) -> dict[str, float]:
     return {"n": int(t.size), "p50_us": float(np.percentile(t, 50)),
             "p99_us": float(np.percentile(t, 99)), "max_us": float(t.max()),
             "p99_over_period": float(np.percentile(t, 99) / (period * 1e6))}
+
+
+def _row(label: str, what: str, s: dict, extra: str = "") -> str:
+    if not s.get("n"):
+        return f"{label:>6} {what:>11} |  (no QP)"
+    return (f"{label:>6} {what:>11} | {s['p50_us']:9.1f} {s['p99_us']:9.1f} {s['max_us']:9.1f} "
+            f"{s['p99_over_period']:6.3f} | {s['n']:5d} {extra}")
 
 
 def run_rate(rate: float, duration: float = 3.0) -> tuple[dict, Recording | None]:
@@ -100,6 +138,72 @@ def run_rate(rate: float, duration: float = 3.0) -> tuple[dict, Recording | None
     return {"rate_hz": rate, "period_us": period * 1e6, "solve_cpu": _stats(solve_times, period),
             "solve_wall": _stats(solve_wall, period), "step_cpu": _stats(step_cpu, period),
             "step_wall": _stats(step_times, period), "fallbacks": fallbacks}, recording
+
+
+def run_planes(polygon: bool, rate: float = PLANES_RATE, duration: float = 3.0) -> dict:
+    """Both planes closed loop (module docstring): per-period QP time and ``step_planes``."""
+    config = plant_config(planes=[SAGITTAL, LATERAL])
+    lateral = config.lateral
+    assert lateral is not None
+    options = MpcOptions()
+    specs = [MpcPlane(two_mass_servo_design(c.robot, rate_hz=rate), c.acceleration_limits,
+                      c.support_interval, JOINT_BOUNDS, c.robot, axis, sign)
+             for c, axis, sign in ((config, "x", 1.0), (lateral, "y", LATERAL_ZMP_SIGN))]
+    qp_cpu: list[float] = []
+    qp_wall: list[float] = []
+    step_cpu: list[float] = []
+    step_wall: list[float] = []
+    fallbacks = qps = 0
+    dt = 1.0 / rate
+    periods = round(duration * rate)
+    for (_name, impulse, value), (lat_impulse, lat_value) in zip(CASES, LATERAL_CASES,
+                                                                   strict=True):
+        tick = [0]
+        solvers = [Recording(daqp_solver(), tick) for _ in range(1 if polygon else 2)]
+        mpc = support_mpc(specs, POLYGON if polygon else None, zmp_margin=options.zmp_margin,
+                          horizon=options.horizon, blocks=options.blocks,
+                          slack_weight=options.slack_weight, time_budget=None,
+                          solver=solvers, clock=time.thread_time)
+        plants = [TippingPlant(config), TippingPlant(lateral)]
+        every = round(config.physics_rate_hz / rate)
+        pushes = [impulse, lat_impulse]
+        values = [value, lat_value]
+        for k in range(periods):
+            tick[0] = k
+            now = k * dt
+            if k == round(0.5 * rate):
+                for plant, push in zip(plants, pushes, strict=True):
+                    if push is not None:
+                        plant.push(*hip_push_velocity(plant.config.robot, push))
+            samples = [plant.sample() for plant in plants]
+            refs = [clamp_reference(v, plant.config.support_interval, 0.01)
+                    for plant, v in zip(plants, values, strict=True)]
+            start, cpu = time.perf_counter(), time.thread_time()
+            outs = mpc.step_planes([(s.theta1, s.theta2, s.dtheta1, s.dtheta2) for s in samples],
+                                   [s.zmp for s in samples], refs, dt if k else 0.0)
+            step_cpu.append(time.thread_time() - cpu)
+            step_wall.append(time.perf_counter() - start)
+            for plant, out in zip(plants, outs, strict=True):
+                plant.command(out.u1, out.u2, now)
+            for _ in range(every):
+                for plant in plants:
+                    plant.step()
+        for times, out in ((qp_cpu, "cpu"), (qp_wall, "wall")):
+            per_period: dict[int, float] = {}
+            for solver in solvers:
+                for k, t in zip(solver.periods, getattr(solver, out), strict=True):
+                    per_period[k] = per_period.get(k, 0.0) + t
+            times += per_period.values()
+        qps += sum(len(s.wall) for s in solvers)
+        fallbacks += sum(p.counters.fallbacks for p in mpc.planes)
+    period = 1.0 / rate
+    row = {"constraint": "polygon" if polygon else "rectangle", "rate_hz": rate,
+           "qp_cpu": _stats(qp_cpu, period), "qp_wall": _stats(qp_wall, period),
+           "step_cpu": _stats(step_cpu, period), "step_wall": _stats(step_wall, period),
+           "qps": qps, "fallbacks": fallbacks}
+    if polygon:
+        row["qp_shape"] = list(mpc.polygon_qp.a.shape)
+    return row
 
 
 class _Osqp(QpSolver):
@@ -171,17 +275,22 @@ def replay(recording: Recording, make: type[QpSolver], count: int) -> dict[str, 
     return stats
 
 
+def _ratio(s: dict, base: dict, key: str) -> float:
+    return s[key] / base[key] if s.get("n") and base.get("n") else float("nan")
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="python -m benchmarks.mpc", description=__doc__)
     parser.add_argument("--json", type=Path, help="also write the figures to this file")
     parser.add_argument("--replay", type=int, default=200,
-                        help="how many of the recorded QPs to replay through each solver")
+                        help="how many of the recorded QPs to replay through each solver "
+                             "(0: no replay)")
     parser.add_argument("--duration", type=float, default=3.0,
                         help="simulated seconds per case (push at 0.5 s)")
     args = parser.parse_args(argv)
     load = os.getloadavg()[0]
-    results = {"rates": [], "replay_500hz": {}, "load_average_1min": load,
-               "cpus": os.cpu_count()}
+    results = {"rates": [], "planes_500hz": [], "replay_500hz": {},
+               "load_average_1min": load, "cpus": os.cpu_count()}
     print(f"SupportMpc (DAQP, warm) closed loop: pushes +30, -12 N*s, reference 0.3 m, "
           f"{args.duration:g} s each; load average {load:.1f} on {os.cpu_count()} CPUs")
     print("CPU: the thread's CPU time (time.thread_time: what the solve costs, without the "
@@ -189,29 +298,59 @@ def main(argv: list[str] | None = None) -> int:
     print(f"{'rate':>6} {'what':>11} | {'p50 [us]':>9} {'p99 [us]':>9} {'max [us]':>9} "
           f"{'p99/T':>6} | QPs  fallbacks")
     recording_500 = None
+    baseline = None
     for rate in RATES:
         row, recording = run_rate(rate, args.duration)
         results["rates"].append(row)
-        if rate == 500.0:
-            recording_500 = recording
+        if rate == PLANES_RATE:
+            recording_500, baseline = recording, row
         for what in ("solve_cpu", "solve_wall", "step_cpu", "step_wall"):
-            s = row[what]
-            print(f"{rate:6.0f} {what:>11} | {s['p50_us']:9.1f} {s['p99_us']:9.1f} "
-                  f"{s['max_us']:9.1f} {s['p99_over_period']:6.3f} | {s['n']:5d} "
-                  f"{row['fallbacks']:3d}")
-    print(f"\nReplay of the first {args.replay} QPs of the 500 Hz push +30 N*s (same bounds, "
-          f"warm-started; OSQP and ProxQP at eps 1e-6, 4000 iterations):")
-    results["replay_500hz"]["daqp"] = replay(recording_500, daqp_solver, args.replay)
-    for name, make in (("osqp", _Osqp), ("proxqp", _ProxQp)):
-        try:
-            results["replay_500hz"][name] = replay(recording_500, make, args.replay)
-        except ImportError:  # only DAQP is a requirement; the others are for the comparison
-            print(f"{name:>7}: not installed (pip install {name.replace('proxqp', 'proxsuite')})")
-    for name, s in results["replay_500hz"].items():
-        print(f"{name:>7} (CPU): p50 {s['p50_us']:7.1f} us  p99 {s['p99_us']:7.1f} us  max "
-              f"{s['max_us']:8.1f} us  failures {s['failures']}  max |c0 - daqp| "
-              f"{s['max_c0_difference']:.2e} rad/s^2")
+            print(_row(f"{rate:.0f}", what, row[what], f"{row['fallbacks']:3d}"))
+    print(f"\nTwo planes at {PLANES_RATE:.0f} Hz (the sagittal cases with lateral pushes "
+          f"+6, -6 N*s and reference y = -0.1 m at once); 'qp': a period's QP time (both "
+          f"planes' solves with the rectangle, the joint solve with the polygon); "
+          f"x1: p50 / p99 over the one-plane MPC's solve and step at {PLANES_RATE:.0f} Hz above")
+    print(f"{'':>9} {'what':>8} | {'p50 [us]':>9} {'p99 [us]':>9} {'max [us]':>9} "
+          f"{'p99/T':>6} | {'x1 p50':>6} {'x1 p99':>6} | periods with a QP, QPs, fallbacks")
+    assert baseline is not None
+    for polygon in (False, True):
+        row = run_planes(polygon, PLANES_RATE, args.duration)
+        row["load_average_1min"] = os.getloadavg()[0]
+        results["planes_500hz"].append(row)
+        for what, base in (("qp_cpu", "solve_cpu"), ("qp_wall", "solve_wall"),
+                           ("step_cpu", "step_cpu"), ("step_wall", "step_wall")):
+            s, b = row[what], baseline[base]
+            row[f"{what}_over_one_plane"] = {"p50": _ratio(s, b, "p50_us"),
+                                             "p99": _ratio(s, b, "p99_us")}
+            if not s.get("n"):
+                print(f"{row['constraint']:>9} {what:>8} |  (no QP)")
+                continue
+            print(f"{row['constraint']:>9} {what:>8} | {s['p50_us']:9.1f} {s['p99_us']:9.1f} "
+                  f"{s['max_us']:9.1f} {s['p99_over_period']:6.3f} | "
+                  f"{_ratio(s, b, 'p50_us'):6.2f} {_ratio(s, b, 'p99_us'):6.2f} | "
+                  f"{s['n']:5d} {row['qps']:5d} {row['fallbacks']:3d}")
+        if polygon:
+            print(f"{'':>9} joint QP: {row['qp_shape'][0]} rows x {row['qp_shape'][1]} "
+                  f"variables")
+    if args.replay > 0:
+        print(f"\nReplay of the first {args.replay} QPs of the 500 Hz push +30 N*s (same "
+              f"bounds, warm-started; OSQP and ProxQP at eps 1e-6, 4000 iterations):")
+        results["replay_500hz"]["daqp"] = replay(recording_500, daqp_solver, args.replay)
+        for name, make in (("osqp", _Osqp), ("proxqp", _ProxQp)):
+            try:
+                results["replay_500hz"][name] = replay(recording_500, make, args.replay)
+            except ImportError:  # only DAQP is a requirement; the others are for the comparison
+                print(f"{name:>7}: not installed (pip install "
+                      f"{name.replace('proxqp', 'proxsuite')})")
+        for name, s in results["replay_500hz"].items():
+            if not s.get("n"):
+                print(f"{name:>7}: no QP recorded")
+                continue
+            print(f"{name:>7} (CPU): p50 {s['p50_us']:7.1f} us  p99 {s['p99_us']:7.1f} us  max "
+                  f"{s['max_us']:8.1f} us  failures {s['failures']}  max |c0 - daqp| "
+                  f"{s['max_c0_difference']:.2e} rad/s^2")
     results["load_average_1min_end"] = os.getloadavg()[0]
+    print(f"\nload average {results['load_average_1min_end']:.1f} at the end")
     if args.json:
         args.json.write_text(json.dumps(results, indent=2))
     return 0

@@ -62,12 +62,17 @@ __all__ = [
     "FailingSolver",
     "InjectedFailureError",
     "MpcCounters",
+    "MpcPlane",
     "MpcPrediction",
+    "PlaneMpc",
     "QpSolver",
     "SupportMpc",
     "build_prediction",
     "check_points",
+    "convex_hull",
     "daqp_solver",
+    "polygon_half_planes",
+    "support_mpc",
     "support_mpc_for",
 ]
 
@@ -643,8 +648,10 @@ class PlaneMpc:
 
     def lq_prediction_ok(self, x: np.ndarray, r: float, tol: float = 1e-9) -> bool:
         """True when the LQ law (c = 0) keeps every predicted row of the plane's own interval."""
+        return self._rows_ok(self.outputs(x, r), tol)
+
+    def _rows_ok(self, y0: np.ndarray, tol: float = 1e-9) -> bool:
         pred = self.prediction
-        y0 = self.outputs(x, r)
         return bool(np.all(y0 >= pred.lo - tol) and np.all(y0 <= pred.hi + tol))
 
     def _begin(self, theta1: float, theta2: float, dtheta1: float, dtheta2: float
@@ -931,12 +938,13 @@ class SupportMpc:
                               ) -> ControlOutput:
         try:
             x = plane._begin(*state)
-            if plane.lq_prediction_ok(x, p_ref):
+            y0 = plane.outputs(x, p_ref)  # once: the check and the QP's bounds
+            if plane._rows_ok(y0):
                 plane.counters.last_status = "lq"
                 plane.last_corrections = np.zeros_like(plane.last_corrections)
                 return servo_out
             plane.counters.active += 1
-            w, status = self._interval_solution(plane, x, p_ref, spent)
+            w, status = self._interval_solution(plane, y0, spent)
             plane.counters.last_status = status
             if w is None:
                 plane._fallback(status)
@@ -950,9 +958,9 @@ class SupportMpc:
             plane._fallback(f"error: {type(error).__name__}")
             return servo_out
 
-    def _interval_solution(self, plane: PlaneMpc, x: np.ndarray, r: float,
-                           spent: list[float]) -> tuple[np.ndarray | None, str]:
-        blower, bupper = plane.qp.bounds(plane.prediction, plane.outputs(x, r))
+    def _interval_solution(self, plane: PlaneMpc, y0: np.ndarray, spent: list[float]
+                           ) -> tuple[np.ndarray | None, str]:
+        blower, bupper = plane.qp.bounds(plane.prediction, y0)
         return self._solve(plane.qp, blower, bupper, [plane.counters], spent)
 
     def _constrained_polygon(self, outs: list[ControlOutput],
@@ -1096,7 +1104,7 @@ class SupportMpc:
     def correction(self, x: np.ndarray, r: float) -> tuple[np.ndarray | None, str]:
         """One plane: c_0 from the QP, or (None, reason) on a failure."""
         plane = self._only()
-        w, status = self._interval_solution(plane, x, r, [0.0])
+        w, status = self._interval_solution(plane, plane.outputs(x, r), [0.0])
         if w is None:
             return None, status
         nc = plane.qp.nc
