@@ -302,3 +302,26 @@ def test_support_mpc_for_reads_the_parameters():
     zmp = mpc.prediction.zmp
     assert np.all(mpc.prediction.hi[zmp] == pytest.approx(0.2 - 0.002, abs=1e-15))
     assert np.all(mpc.prediction.lo[zmp] == pytest.approx(-0.05 + 0.002, abs=1e-15))
+
+
+def test_the_plain_argument_builder_gives_support_mpc_for_bit_for_bit():
+    from zmp_balance.control.mpc import MpcPlane, support_mpc, support_mpc_for
+    from zmp_balance.params import ControllerConfig
+
+    config = ControllerConfig.from_parameters({"balance_mode": "mpc"})
+    design = two_mass_servo_design(config.robot, rate_hz=config.control_rate_hz)
+    options = config.mpc
+    built = support_mpc([MpcPlane(design, config.acceleration_limits, config.support_interval,
+                                  options.joint_bounds, config.robot)],
+                        zmp_margin=options.zmp_margin, horizon=options.horizon,
+                        blocks=options.blocks, slack_weight=options.slack_weight,
+                        time_budget=None)
+    reference = support_mpc_for(config, design)
+    reference.time_budget = None  # the wall clock must not decide this comparison
+    x = _pushed_state(25.0)
+    for _ in range(40):
+        args = (*x[:4], 0.05, 0.0, 1 / RATE)
+        out = built.step(*args)
+        assert out == reference.step(*args)
+        x = x + 0.002 * np.array([x[2], x[3], out.u1, out.u2, 0, 0])
+    assert built.counters.active == reference.counters.active > 10

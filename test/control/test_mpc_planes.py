@@ -20,6 +20,7 @@ from zmp_balance.control.mpc import (
     SupportMpc,
     convex_hull,
     daqp_solver,
+    inradius,
     polygon_half_planes,
     support_mpc,
 )
@@ -435,6 +436,12 @@ def test_polygon_half_planes_and_the_hull_of_two_feet():
     a, b = polygon_half_planes(hull, 0.01)
     assert a == pytest.approx(np.array([[0, -1], [1, 0], [0, 1], [-1, 0]]), abs=1e-15)
     assert b == pytest.approx([0.14, 0.19, 0.14, 0.04])
+    # The inradius decides whether a margin leaves anything: a right triangle's is (2 − √2) / 2.
+    a, b = polygon_half_planes([(0.0, 0.0), (1.0, 0.0), (0.0, 1.0)])
+    assert inradius(a, b) == pytest.approx((2.0 - math.sqrt(2.0)) / 2.0, rel=1e-12)
+    polygon_half_planes([(0.0, 0.0), (1.0, 0.0), (0.0, 1.0)], 0.29)
+    with pytest.raises(ValueError, match="nothing inside"):
+        polygon_half_planes([(0.0, 0.0), (1.0, 0.0), (0.0, 1.0)], 0.293)
     # A staggered stance: 6 vertices, all counterclockwise.
     staggered = convex_hull([(x, y + dy) for dx, dy in ((0.0, -0.1), (0.15, 0.1))
                              for x in (-0.05 + dx, 0.2 + dx) for y in (-0.05, 0.05)])

@@ -71,6 +71,7 @@ __all__ = [
     "check_points",
     "convex_hull",
     "daqp_solver",
+    "inradius",
     "polygon_half_planes",
     "support_mpc",
     "support_mpc_for",
@@ -361,15 +362,26 @@ def polygon_half_planes(vertices: Sequence[Sequence[float]], margin: float = 0.0
         raise ValueError("support polygon must be convex with its vertices counterclockwise "
                          "(every turn to the left)")
     a = np.column_stack([d[:, 1], -d[:, 0]]) / length[:, None]  # right of each edge: outward
-    b = np.einsum("ij,ij->i", a, v) - float(margin)
-    # The largest circle inside the shrunk polygon (Chebyshev centre): none means empty.
-    from scipy.optimize import linprog  # build time only
-
-    lp = linprog(c=[0.0, 0.0, -1.0], A_ub=np.column_stack([a, np.ones(len(b))]), b_ub=b,
-                 bounds=[(None, None), (None, None), (None, None)], method="highs")
-    if lp.status != 0 or -lp.fun <= 0.0:
+    b = np.einsum("ij,ij->i", a, v)
+    if not inradius(a, b) > margin:
         raise ValueError(f"zmp_margin = {margin!r} leaves nothing inside the support polygon")
-    return a, b
+    return a, b - float(margin)
+
+
+def inradius(a: np.ndarray, b: np.ndarray) -> float:
+    """Radius [m] of the largest circle inside {X : a X <= b} (unit normals a): the LP
+    max r s.t. a_e X + r <= b_e, whose optimum is a vertex where three rows are tight, so every
+    triple of edges is tried (no LP solver needed; a polygon has few edges)."""
+    from itertools import combinations
+
+    triples = np.array(list(combinations(range(len(b)), 3)))
+    m = np.concatenate([a[triples], np.ones((len(triples), 3, 1))], axis=2)
+    ok = np.abs(np.linalg.det(m)) > 1e-12
+    if not np.any(ok):
+        return 0.0
+    sol = np.linalg.solve(m[ok], b[triples[ok]][:, :, None])[:, :, 0]  # (x, y, r)
+    feasible = np.all(sol[:, :2] @ a.T + sol[:, 2:] <= b + 1e-12, axis=1)
+    return float(sol[feasible, 2].max()) if np.any(feasible) else 0.0
 
 
 def convex_hull(points: Sequence[Sequence[float]]) -> list[tuple[float, float]]:
