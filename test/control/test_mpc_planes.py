@@ -403,6 +403,10 @@ def test_bad_planes_and_polygons_are_rejected_in_one_line():
     with pytest.raises(ValueError, match="convex"):
         SupportMpc(_planes(), ((0, 0), (0.2, 0), (0.05, 0.02), (0.2, 0.05), (0, 0.05)),
                    zmp_margin=MARGIN)
+    star = [(0.1 * math.cos(4 * math.pi * k / 5), 0.1 * math.sin(4 * math.pi * k / 5))
+            for k in range(5)]  # every turn to the left, twice around
+    with pytest.raises(ValueError, match="once around"):
+        SupportMpc(_planes(), star, zmp_margin=MARGIN)
     with pytest.raises(ValueError, match="nothing inside"):
         SupportMpc(_planes(), RECTANGLE, zmp_margin=0.05)
     with pytest.raises(ValueError, match="same rate"):

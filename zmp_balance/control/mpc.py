@@ -37,9 +37,19 @@ quadratic penalty, so a push beyond what the robot can recover still gets the be
 the QP is never infeasible. The first command's limits are hard (always satisfiable, c_0 is
 free).
 
-Fallback. A solver error, a non-optimal exit, a non-finite solution or a solve longer than
-``time_budget`` gives the LQ law for that period (clipped to the limits), counted in
-:class:`MpcCounters`. The command is always finite and within ``acceleration_limits``.
+Planes. Each balanced plane (:class:`MpcPlane`: the sagittal plane's p = x, the lateral
+plane's p = −y) is this two-mass servo with its own design, limits and prediction; the planes
+are decoupled, so the cost is the sum of the planes' LQ costs. With the foot's rectangle (each
+plane's ``support_interval``) the QP separates exactly into one QP per plane, each the
+one-plane QP above. A convex support polygon in the floor frame (a_e X <= b_e, shrunk by
+``zmp_margin`` along each unit normal) couples the two planes' corrections: one joint QP whose
+polygon rows read the floor point (X, Y) = (sign_x p_x, sign_y p_y) of both planes' predicted
+ZMPs at every check point (:class:`_PolygonQp`; docs/support_constraints.md, *Two planes*).
+
+Fallback. A solver error, a non-optimal exit, a non-finite solution or a period's QP time
+beyond ``time_budget`` gives the LQ law for that period (clipped to the limits) to the planes
+of that QP, counted in each plane's :class:`MpcCounters`. The command is always finite and
+within ``acceleration_limits``.
 """
 
 from __future__ import annotations
@@ -309,6 +319,7 @@ def daqp_solver() -> QpSolver:
 # -- planes, the support polygon and the QPs ----------------------------------------------------
 
 FLOOR_AXES = ("x", "y")
+_INF = 1e30  # DAQP's infinite bound
 
 
 @dataclass(frozen=True)
@@ -357,10 +368,13 @@ def polygon_half_planes(vertices: Sequence[Sequence[float]], margin: float = 0.0
     length = np.hypot(d[:, 0], d[:, 1])
     if np.any(length <= 1e-9):
         raise ValueError("support polygon has repeated vertices")
-    turn = d[:, 0] * np.roll(d, -1, axis=0)[:, 1] - d[:, 1] * np.roll(d, -1, axis=0)[:, 0]
-    if not np.all(turn > 1e-12 * length * np.roll(length, -1)):
+    nxt = np.roll(d, -1, axis=0)
+    turn = d[:, 0] * nxt[:, 1] - d[:, 1] * nxt[:, 0]
+    # Every turn to the left, and once around (a star's turns are all left, twice around).
+    winding = np.sum(np.arctan2(turn, np.einsum("ij,ij->i", d, nxt))) / (2.0 * math.pi)
+    if not (np.all(turn > 1e-12 * length * np.roll(length, -1)) and abs(winding - 1.0) < 1e-6):
         raise ValueError("support polygon must be convex with its vertices counterclockwise "
-                         "(every turn to the left)")
+                         "(every turn to the left, once around)")
     a = np.column_stack([d[:, 1], -d[:, 0]]) / length[:, None]  # right of each edge: outward
     b = np.einsum("ij,ij->i", a, v)
     if not inradius(a, b) > margin:
@@ -448,9 +462,6 @@ class _IntervalQp:
         blower = np.concatenate([(0.0, 0.0), lo_h, np.full(ns, -inf), pred.lo[soft] - y0[soft]])
         bupper = np.concatenate([(inf, inf), hi_h, pred.hi[soft] - y0[soft], np.full(ns, inf)])
         return blower, bupper
-
-
-_INF = 1e30  # DAQP's infinite bound
 
 
 class _PolygonQp:
@@ -578,7 +589,8 @@ class PlaneMpc:
 
     ``servo``: the plane's :class:`ServoController` (integrators z, v, anti-windup, limits);
     ``prediction``: its :class:`MpcPrediction`; ``counters``: its :class:`MpcCounters` (its
-    periods, the QPs its command needed, its fallbacks); ``last_correction``: c_0 [rad/s²] of
+    periods, the QPs its command needed, its fallbacks; with a polygon both planes count the
+    joint QP, and record its solve time, each); ``last_correction``: c_0 [rad/s²] of
     its latest command (zeros when the LQ law), ``last_corrections``: the whole blocked
     correction of the latest accepted QP (blocks × 2; zeros when the LQ law), ``last_slack``:
     (ZMP-and-joint slack [m, rad], later-command slack [rad/s²]) of that QP;
