@@ -212,6 +212,7 @@ class _Osqp(QpSolver):
         import scipy.sparse as sp
 
         self._solver = osqp.OSQP()
+        f = np.zeros(h.shape[0]) if f is None else f
         self._args = (sp.csc_matrix(np.triu(h)), f, sp.csc_matrix(a))
         self._ready = False
 
@@ -237,7 +238,7 @@ class _ProxQp(QpSolver):
         self._qp = proxqp.dense.QP(n, 0, m)
         self._qp.settings.eps_abs = 1e-6
         self._qp.settings.max_iter = 4000
-        self._args = (h, f, a)
+        self._args = (h, np.zeros(n) if f is None else f, a)
         self._ready = False
 
     def solve(self, blower, bupper):

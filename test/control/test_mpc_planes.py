@@ -350,16 +350,20 @@ def test_injected_failures_hit_every_nth_solve_of_each_qp(polygon):
     assert mpc.time_budget == pytest.approx(0.25 * DT)  # a fraction of the period
 
 
-def test_a_fault_in_the_mpcs_own_code_gives_every_plane_the_lq_law():
-    from types import SimpleNamespace
+@pytest.mark.parametrize("polygon", [None, CHAMFERED])
+def test_a_fault_in_the_mpcs_own_code_gives_the_lq_law(polygon, monkeypatch):
+    import zmp_balance.control.mpc as mpc_module
 
-    robot = SimpleNamespace(m1=30.0)  # a model the nonlinear ZMP cannot evaluate
-    planes = _planes(robot=robot)
-    mpc = SupportMpc(planes, CHAMFERED, zmp_margin=MARGIN)
-    states = [[0.0, 0.0, 0.0, 0.0], [0.0, 0.0, 0.0, 0.0]]
-    outs = mpc.step_planes(states, [0.0, 0.0], [0.0, 0.0], 0.0)
-    assert outs == _lq(states, [0.0, 0.0], [0.0, 0.0], 0.0)
-    assert [p.counters.last_fallback for p in mpc.planes] == ["error: AttributeError"] * 2
+    mpc = SupportMpc(_planes(robot=ROBOT), polygon, zmp_margin=MARGIN)
+
+    def broken(*args):
+        raise ZeroDivisionError("injected")
+
+    monkeypatch.setattr(mpc_module, "nonlinear_zmp", broken)
+    outs = mpc.step_planes(*BUSY, 0.0)
+    assert outs == _lq(*BUSY, 0.0)
+    assert [p.counters.last_fallback for p in mpc.planes] == ["error: ZeroDivisionError"] * 2
+    assert [p.counters.failures for p in mpc.planes] == [1, 1]
 
 
 # -- the planes' API and its errors ---------------------------------------------------------------

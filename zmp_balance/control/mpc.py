@@ -63,7 +63,7 @@ import numpy as np
 
 from zmp_balance.control.design import LqDesign
 from zmp_balance.control.law import ControlOutput, ServoController
-from zmp_balance.control.model import linear_zmp, nonlinear_zmp
+from zmp_balance.control.model import nonlinear_zmp, two_mass_output_matrices
 from zmp_balance.params import MPC_DEFAULT_BLOCKS, ControllerConfig, RobotParameters
 
 __all__ = [
@@ -249,11 +249,12 @@ def build_prediction(design: LqDesign, support: tuple[float, float],
 class QpSolver:
     """min ½ wᵀ H w + fᵀ w  s.t.  blower <= A w <= bupper, with H and A fixed after setup.
 
-    ``solve`` returns (w, ok); the default implementation is DAQP (dual active set, dense),
-    which keeps its working set between calls: the warm start of the period before.
+    ``f`` None: no linear term. ``solve`` returns (w, ok); the default implementation is DAQP
+    (dual active set, dense), which keeps its working set between calls: the warm start of
+    the period before.
     """
 
-    def setup(self, h: np.ndarray, f: np.ndarray, a: np.ndarray) -> None:
+    def setup(self, h: np.ndarray, f: np.ndarray | None, a: np.ndarray) -> None:
         raise NotImplementedError
 
     def solve(self, blower: np.ndarray, bupper: np.ndarray) -> tuple[np.ndarray, bool]:
@@ -268,8 +269,10 @@ class _Daqp(QpSolver):
         self._iter_limit = iter_limit
         self._model = None
 
-    def setup(self, h: np.ndarray, f: np.ndarray, a: np.ndarray) -> None:
-        self._h, self._f, self._a = (np.ascontiguousarray(x, dtype=float) for x in (h, f, a))
+    def setup(self, h: np.ndarray, f: np.ndarray | None, a: np.ndarray) -> None:
+        # Without f DAQP's bound update skips M R⁻ᵀf (rows × variables) on every update.
+        self._h, self._a = (np.ascontiguousarray(x, dtype=float) for x in (h, a))
+        self._f = None if f is None else np.ascontiguousarray(f, dtype=float)
         self._model = None
 
     def solve(self, blower: np.ndarray, bupper: np.ndarray) -> tuple[np.ndarray, bool]:
@@ -545,9 +548,22 @@ class _PolygonQp:
             h[col, col], f[col] = w_p * 10.0, w_p
         for _, su in self.s_cols:
             h[su, su], f[su] = w_u * 1e-1, w_u
-        self.h, self.f = h, f
+        self.h, self.f = h, f  # the QP in w: min ½ wᵀ h w + fᵀ w
+        # The solver gets it without f: with s' = s + δ, δ = f / diag(h) on the slacks (the
+        # square completed, ½ h s² + f s = ½ h s'² − const), a row A w is A w' − A δ, so the
+        # bounds move by A δ. Exact, and DAQP's per-period bound update then costs O(rows)
+        # instead of O(rows × variables) (70 → 11 µs at 1813 rows).
+        self.delta = np.zeros(nw)
+        self.delta[nc:] = f[nc:] / np.diag(h)[nc:]
+        self.shift = self.a @ self.delta
+        self.b_rows = np.repeat(self.b_edges, n_z)  # the polygon rows' bounds, edge-major
+        self._gathers(preds)
         self.solver = solver
-        solver.setup(h, f, self.a)
+        solver.setup(h, None, self.a)
+
+    def unshift(self, w_shifted: np.ndarray) -> np.ndarray:
+        """w from the solver's w' = w + δ."""
+        return w_shifted - self.delta
 
     def polygon_values(self, y0s: Sequence[np.ndarray]) -> np.ndarray:
         """a_e · (X_j, Y_j) of every polygon row with c = 0 (edge-major)."""
@@ -558,30 +574,40 @@ class _PolygonQp:
 
     def lq_ok(self, preds: Sequence[MpcPrediction], y0s: Sequence[np.ndarray],
               tol: float = 1e-9) -> bool:
-        for (hard, soft), pred, y0 in zip(self.plane_rows, preds, y0s, strict=True):
-            for rows in (hard, soft):
-                y = y0[rows]
-                if not (np.all(y >= pred.lo[rows] - tol) and np.all(y <= pred.hi[rows] + tol)):
-                    return False
-        bound = np.repeat(self.b_edges, self.zmp_rows[0].size)
-        return bool(np.all(self.polygon_values(y0s) <= bound + tol))
+        """True when c = 0 keeps every row: each plane's own (its ZMP rows are unbounded
+        with a polygon) and the polygon's."""
+        for pred, y0 in zip(preds, y0s, strict=True):
+            if not (np.all(y0 >= pred.lo - tol) and np.all(y0 <= pred.hi + tol)):
+                return False
+        return bool(np.all(self.polygon_values(y0s) <= self.b_rows + tol))
 
     def bounds(self, preds: Sequence[MpcPrediction], y0s: Sequence[np.ndarray]
                ) -> tuple[np.ndarray, np.ndarray]:
-        inf = _INF
-        hard_lo, hard_hi, up_hi, lo_lo = [], [], [], []
-        for (hard, soft), pred, y0 in zip(self.plane_rows, preds, y0s, strict=True):
-            hard_lo.append(pred.lo[hard] - y0[hard])
-            hard_hi.append(pred.hi[hard] - y0[hard])
-            up_hi.append(pred.hi[soft] - y0[soft])
-            lo_lo.append(pred.lo[soft] - y0[soft])
-        n_up = sum(x.size for x in up_hi)
-        poly_hi = np.repeat(self.b_edges, self.zmp_rows[0].size) - self.polygon_values(y0s)
-        blower = np.concatenate([np.zeros(self.n_slack), *hard_lo, np.full(n_up, -inf),
-                                 *lo_lo, np.full(self.n_poly, -inf)])
-        bupper = np.concatenate([np.full(self.n_slack, inf), *hard_hi, *up_hi,
-                                 np.full(n_up, inf), poly_hi])
-        return blower, bupper
+        """(blower, bupper) of the solver's rows (in w') for the planes' c = 0 rows y0s."""
+        values = np.concatenate([*(pred.lo - y0 for pred, y0 in zip(preds, y0s, strict=True)),
+                                 *(pred.hi - y0 for pred, y0 in zip(preds, y0s, strict=True)),
+                                 self.b_rows - self.polygon_values(y0s), self._constants])
+        # In the solver's w' (see __init__); ±1e30 stays ±1e30 (the shifts are ≪ its ulp).
+        return values[self._gather_lo] + self.shift, values[self._gather_hi] + self.shift
+
+    def _gathers(self, preds: Sequence[MpcPrediction]) -> None:
+        """Where each QP row's lower and upper bound comes from in ``bounds``' values: the
+        planes' lo − y0, then their hi − y0, then the polygon rows, then 0, +inf, −inf."""
+        sizes = [pred.lo.size for pred in preds]
+        lo_at = np.cumsum([0, *sizes[:-1]])
+        hi_at = lo_at + sum(sizes)
+        poly_at = 2 * sum(sizes)
+        zero, inf, ninf = poly_at + self.n_poly + np.arange(3)
+        self._constants = np.array([0.0, _INF, -_INF])
+        hard = [(lo_at[i] + h, hi_at[i] + h) for i, (h, _) in enumerate(self.plane_rows)]
+        soft = [(lo_at[i] + s, hi_at[i] + s) for i, (_, s) in enumerate(self.plane_rows)]
+        n_up = sum(s.size for _, s in self.plane_rows)
+        poly = poly_at + np.arange(self.n_poly)
+        self._gather_lo = np.concatenate([np.full(self.n_slack, zero), *(lo for lo, _ in hard),
+                                          np.full(n_up, ninf), *(lo for lo, _ in soft),
+                                          np.full(self.n_poly, ninf)])
+        self._gather_hi = np.concatenate([np.full(self.n_slack, inf), *(hi for _, hi in hard),
+                                          *(hi for _, hi in soft), np.full(n_up, inf), poly])
 
 
 class PlaneMpc:
@@ -598,16 +624,19 @@ class PlaneMpc:
     """
 
     def __init__(self, spec: MpcPlane, zmp_margin: float, horizon: float,
-                 blocks: Sequence[float], anti_windup: bool) -> None:
+                 blocks: Sequence[float], anti_windup: bool, polygon: bool = False) -> None:
         limits = (float(spec.acceleration_limits[0]), float(spec.acceleration_limits[1]))
         if not all(math.isfinite(x) and x > 0.0 for x in limits):
             raise ValueError(f"acceleration_limits must be finite and > 0, got {list(limits)}")
         self.spec = spec
         self.design = spec.design
-        self.robot = spec.robot
+        self._robot = spec.robot
+        if spec.robot is not None:  # eq. 7's C1, D, once (linear_zmp builds them every call)
+            self._c1, self._d = two_mass_output_matrices(spec.robot)
         self.servo = ServoController(spec.design.K, limits, anti_windup)
-        support = spec.support_interval if spec.support_interval is not None else (
-            -math.inf, math.inf)
+        # With a polygon the plane's own ZMP rows are unbounded: the polygon rows bound them.
+        support = spec.support_interval if not polygon and spec.support_interval is not None \
+            else (-math.inf, math.inf)
         self.prediction = build_prediction(spec.design, support, limits, zmp_margin, horizon,
                                            blocks, spec.joint_bounds)
         self._zmp_rows = np.flatnonzero(self.prediction.zmp)
@@ -620,6 +649,10 @@ class PlaneMpc:
         self.last_slack = (0.0, 0.0)
 
     # -- what the supervisor uses ----------------------------------------------------------
+
+    @property
+    def robot(self) -> RobotParameters | None:
+        return self._robot
 
     @property
     def z(self) -> float:
@@ -682,12 +715,16 @@ class PlaneMpc:
                ) -> np.ndarray:
         """The period's state x and nonlinear offset; the last correction cleared."""
         x = np.array([theta1, theta2, dtheta1, dtheta2, self.servo.z, self.servo.v])
-        if self.robot is not None:
+        robot = self._robot
+        if robot is not None:
             # The linear ZMP (eq. 7) misses the links' centripetal terms, which after a push are
             # centimetres: hold the nonlinear model's offset at this state over the horizon.
             u1, u2 = self.servo.law(theta1, theta2, dtheta1, dtheta2, x[4], x[5])
-            offset = (nonlinear_zmp(self.robot, theta1, theta2, dtheta1, dtheta2, u1, u2)
-                      - linear_zmp(self.robot, theta1, theta2, u1, u2))
+            c1, d = self._c1, self._d  # model.linear_zmp's expression, term for term
+            linear = float(c1[0, 0] * theta1 + c1[0, 1] * theta2 + d[0, 0] * u1
+                           + d[0, 1] * u2)
+            offset = (nonlinear_zmp(robot, theta1, theta2, dtheta1, dtheta2, u1, u2)
+                      - linear)
             self.nonlinear_offset = offset if math.isfinite(offset) else 0.0
         self.last_correction = np.zeros(2)
         self.last_slack = (0.0, 0.0)
@@ -860,8 +897,8 @@ class SupportMpc:
             solvers = list(solver)
             if len(solvers) != count:
                 raise ValueError(f"{count} QP(s) but {len(solvers)} solver(s)")
-        self.plane_mpcs = tuple(PlaneMpc(p, zmp_margin, horizon, blocks, anti_windup)
-                                for p in planes)
+        self.plane_mpcs = tuple(PlaneMpc(p, zmp_margin, horizon, blocks, anti_windup,
+                                         polygon is not None) for p in planes)
         self.polygon = None if polygon is None else [tuple(map(float, v)) for v in polygon]
         self.polygon_qp: _PolygonQp | None = None
         if polygon is None:
@@ -1009,6 +1046,7 @@ class SupportMpc:
             for plane in planes:
                 plane._fallback(status)
             return outs
+        w = qp.unshift(w)
         s_poly = float(w[qp.s_poly])
         commands = []
         for i, (plane, out, state) in enumerate(zip(planes, outs, states, strict=True)):
