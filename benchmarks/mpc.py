@@ -77,6 +77,9 @@ class Recording(QpSolver):
         self.problem = (h, f, a)
         self.inner.setup(h, f, a)
 
+    def prepare(self, blower, bupper):
+        self.inner.prepare(blower, bupper)
+
     def solve(self, blower, bupper):
         start, cpu = time.perf_counter(), time.thread_time()
         w, ok = self.inner.solve(blower, bupper)

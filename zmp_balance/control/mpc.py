@@ -257,6 +257,11 @@ class QpSolver:
     def setup(self, h: np.ndarray, f: np.ndarray | None, a: np.ndarray) -> None:
         raise NotImplementedError
 
+    def prepare(self, blower: np.ndarray, bupper: np.ndarray) -> None:
+        """Build the workspace for bounds like these without solving (at construction, off
+        the control path), so that the first solve costs what the later ones do; default:
+        nothing."""
+
     def solve(self, blower: np.ndarray, bupper: np.ndarray) -> tuple[np.ndarray, bool]:
         raise NotImplementedError
 
@@ -275,13 +280,20 @@ class _Daqp(QpSolver):
         self._f = None if f is None else np.ascontiguousarray(f, dtype=float)
         self._model = None
 
+    def prepare(self, blower: np.ndarray, bupper: np.ndarray) -> None:
+        if self._model is None:
+            self._build(blower, bupper)
+
+    def _build(self, blower: np.ndarray, bupper: np.ndarray) -> None:
+        model = self._daqp.Model()
+        model.setup(self._h, self._f, self._a, np.ascontiguousarray(bupper),
+                    np.ascontiguousarray(blower))
+        model.settings = {"iter_limit": self._iter_limit}
+        self._model = model
+
     def solve(self, blower: np.ndarray, bupper: np.ndarray) -> tuple[np.ndarray, bool]:
         if self._model is None:
-            model = self._daqp.Model()
-            model.setup(self._h, self._f, self._a, np.ascontiguousarray(bupper),
-                        np.ascontiguousarray(blower))
-            model.settings = {"iter_limit": self._iter_limit}
-            self._model = model
+            self._build(blower, bupper)
         else:
             self._model.update(bupper=np.ascontiguousarray(bupper),
                                blower=np.ascontiguousarray(blower))
@@ -304,8 +316,11 @@ class FailingSolver(QpSolver):
         self.every = int(every)
         self.calls = 0
 
-    def setup(self, h: np.ndarray, f: np.ndarray, a: np.ndarray) -> None:
+    def setup(self, h: np.ndarray, f: np.ndarray | None, a: np.ndarray) -> None:
         self.inner.setup(h, f, a)
+
+    def prepare(self, blower: np.ndarray, bupper: np.ndarray) -> None:
+        self.inner.prepare(blower, bupper)
 
     def solve(self, blower: np.ndarray, bupper: np.ndarray) -> tuple[np.ndarray, bool]:
         self.calls += 1
@@ -901,12 +916,17 @@ class SupportMpc:
                                          polygon is not None) for p in planes)
         self.polygon = None if polygon is None else [tuple(map(float, v)) for v in polygon]
         self.polygon_qp: _PolygonQp | None = None
+        # Each solver's workspace is built here, with the bounds of the robot at rest: the
+        # first solve of a push would otherwise pay for it (3 ms for the joint QP at 500 Hz).
         if polygon is None:
             for plane, s in zip(self.plane_mpcs, solvers, strict=True):
                 plane.qp = _IntervalQp(plane.prediction, slack_weight, s)
+                s.prepare(*plane.qp.bounds(plane.prediction, np.zeros(plane.prediction.lo.size)))
         else:
-            self.polygon_qp = _PolygonQp(self.plane_mpcs, a_edges, b_edges, slack_weight,
-                                         solvers[0])
+            qp = self.polygon_qp = _PolygonQp(self.plane_mpcs, a_edges, b_edges, slack_weight,
+                                              solvers[0])
+            preds = [p.prediction for p in self.plane_mpcs]
+            qp.solver.prepare(*qp.bounds(preds, [np.zeros(p.lo.size) for p in preds]))
         self.zmp_margin = float(zmp_margin)
         self.time_budget = time_budget
         self._clock = clock
