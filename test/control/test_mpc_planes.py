@@ -190,7 +190,7 @@ def test_polygon_keeps_the_predicted_zmp_inside_where_the_lq_law_leaves_it():
     x_lq, y_lq = lq[0].ravel(), -lq[1].ravel()
     assert x_lq.max() < SUPPORT_X[1] - MARGIN and y_lq.max() < SUPPORT_Y[1] - MARGIN
     assert x_lq.min() > SUPPORT_X[0] + MARGIN and y_lq.min() > SUPPORT_Y[0] + MARGIN
-    assert _outside(CHAMFERED, x_lq, y_lq).max() > 0.005  # 1 cm past the shrunk cut corner
+    assert _outside(CHAMFERED, x_lq, y_lq).max() > 0.005  # 9.6 mm past the cut corner itself
 
     rectangle = SupportMpc(_planes(), zmp_margin=MARGIN)
     rectangle.step_planes(states, [0.0, 0.0], [0.0, 0.0], 0.0)
