@@ -1,10 +1,14 @@
-"""``zmp_analysis fit``: robots built here from known masses, lengths and inertias (MJCF and
-URDF, one and two planes) give them back to 1e-6; the approximation figures agree with hand
-calculations and the linearised ZMP with a finite-difference one; the printed YAML is a valid
-controller parameter file; bad joints exit with status 2 and one line."""
+"""``zmp_analysis fit`` on foot-rooted robots: robots built here from known masses, lengths and
+inertias (MJCF and URDF, one and two planes) give them back to 1e-6, and every number the fit
+printed before issue 16 bit for bit; the approximation figures agree with hand calculations and
+the linearised ZMP with a finite-difference one; the printed YAML is a parameter file whose
+keys the controller knows (the joint_groups/signs/offsets, support_polygon and posture keys
+aside, which the schema is getting); bad joints exit with status 2 and one line. Pelvis-rooted
+humanoids: test_fit_humanoid.py."""
 
 from __future__ import annotations
 
+import json
 import os
 import subprocess
 import sys
@@ -12,14 +16,42 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+import yaml
 
 from zmp_balance.analysis.fit import Bodies, FitError, fit_model, rigid_body_coefficients
-from zmp_balance.params import ControllerConfig, PlantConfig, load_parameter_file
-from zmp_balance.plants.mujoco import SPHERE_RADII, robot_mjcf
+from zmp_balance.params import SCHEMA, ControllerConfig, PlantConfig
+from zmp_balance.plants.mujoco import FOOT_HALF_WIDTH, SPHERE_RADII, robot_mjcf
 
 REPO = Path(__file__).resolve().parents[2]
 G = 9.81
 TOL = 1e-6
+NEW_KEYS = {"joint_groups", "joint_signs", "joint_offsets", "support_polygon",
+            "posture.joint_names", "posture.positions", "lateral.joint_groups",
+            "lateral.joint_signs", "lateral.joint_offsets"}
+"""The keys the fit prints that the parameter schema is getting in parallel (issue 16)."""
+
+
+def flat(tree: dict, prefix: str = "") -> dict:
+    out = {}
+    for key, value in tree.items():
+        if isinstance(value, dict):
+            out.update(flat(value, f"{prefix}{key}."))
+        else:
+            out[prefix + key] = value
+    return out
+
+
+def controller_values(text: str) -> dict:
+    """The parameters the controller gets from the printed YAML (``/**`` then
+    ``/**/controller``), the keys the schema does not know yet left out (and checked to be only
+    those)."""
+    document = yaml.safe_load(text)
+    assert set(document) == {"/**", "/**/controller"}
+    values = {**flat(document["/**"]["ros__parameters"]),
+              **flat(document["/**/controller"]["ros__parameters"])}
+    known = {spec.name for spec in SCHEMA}
+    assert set(values) - known <= NEW_KEYS, set(values) - known
+    return {k: v for k, v in values.items() if k in known}
 
 
 def run_cli(*args: str) -> subprocess.CompletedProcess:
@@ -227,14 +259,21 @@ def test_the_printed_yaml_is_a_controller_parameter_file(tmp_path):
                      "waist_pitch")
     assert result.returncode == 0, result.stderr
     assert "inertia about the ankle / (m1 l1^2) = 1.0" in result.stdout
-    params = tmp_path / "fitted.yaml"
-    params.write_text(result.stdout)
-    values = load_parameter_file(params, "controller")
+    values = controller_values(result.stdout)
     config = ControllerConfig.from_parameters(values)
     assert (config.robot.m1, config.robot.m2, config.robot.l1, config.robot.l2) == \
         pytest.approx((25.3, 41.7, 0.87, 0.43), abs=TOL)
     assert config.joint_names == ("ankle_pitch", "waist_pitch")
     assert all(isinstance(values[f"robot.{k}"], float) for k in ("m1", "m2", "l1", "l2", "g"))
+    # The generated sole (the default support_interval, FOOT_HALF_WIDTH each side) comes back;
+    # a foot-rooted tree: both joints' child bodies are on the far side, signs +1.
+    assert config.support_interval == pytest.approx((-0.05, 0.2), abs=1e-12)
+    new = flat(yaml.safe_load(result.stdout)["/**"]["ros__parameters"])
+    h = FOOT_HALF_WIDTH
+    assert new["support_polygon"] == pytest.approx([-0.05, -h, 0.2, -h, 0.2, h, -0.05, h],
+                                                   abs=1e-12)
+    assert (new["joint_groups"], new["joint_signs"], new["joint_offsets"]) == (
+        [1, 1], [1.0, 1.0], [0.0, 0.0])
 
 
 def test_the_lateral_fit_is_the_controllers_lateral_plane(tmp_path):
@@ -244,11 +283,7 @@ def test_the_lateral_fit_is_the_controllers_lateral_plane(tmp_path):
             "--lateral-ankle", "ankle_roll", "--lateral-waist", "waist_roll")
     result = run_cli(*args)
     assert result.returncode == 0, result.stderr
-    params = tmp_path / "fitted.yaml"
-    params.write_text(result.stdout)
-    config = ControllerConfig.from_parameters(load_parameter_file(params, "controller"))
-    import json
-
+    config = ControllerConfig.from_parameters(controller_values(result.stdout))
     fitted = json.loads(run_cli(*args, "--json").stdout)["planes"]["lateral"]["robot"]
     assert config.planes == ("sagittal", "lateral") and config.lateral is not None
     assert config.lateral.joint_names == ("ankle_roll", "waist_roll")
@@ -265,8 +300,6 @@ def test_json_output(tmp_path):
                      "waist_pitch", "--lateral-ankle", "ankle_roll", "--lateral-waist",
                      "waist_roll", "--json")
     assert result.returncode == 0, result.stderr
-    import json
-
     payload = json.loads(result.stdout)
     assert set(payload["planes"]) == {"sagittal", "lateral"}
     assert payload["planes"]["lateral"]["robot"]["m2"] == pytest.approx(30.0)
@@ -308,9 +341,10 @@ def test_missing_or_unreadable_model_exits_2(tmp_path):
         fit_model(generated_free, "foot_free", "waist_pitch")
 
 
-def test_sign_and_pose_problems_are_warned_about(tmp_path):
-    # Ankle pitch axis -y (positive angles pitch backward), waist axis +y (opposite), and the
-    # whole robot leaning 0.2 m forward at qpos0.
+def test_a_joint_axis_against_the_plane_gets_sign_minus_one_and_a_lean_a_warning(tmp_path):
+    # Ankle pitch axis -y (positive angles pitch backward) and the torso's CoM 0.2 m forward.
+    # Before issue 16 this gave two warnings about the axes (and measured "forward" along the
+    # flipped axis); now the sign carries it: theta1 = -q, and only the lean is warned about.
     text = (THREE_D.replace('name="ankle_pitch" type="hinge" axis="0 1 0"',
                             'name="ankle_pitch" type="hinge" axis="0 -1 0"')
             .replace('<inertial pos="0 0 0.3" mass="25.0"',
@@ -318,15 +352,44 @@ def test_sign_and_pose_problems_are_warned_about(tmp_path):
     path = tmp_path / "warned.xml"
     path.write_text(text)
     fit = fit_model(path, "ankle_pitch", "waist_pitch").sagittal
-    assert len(fit.warnings) == 3
-    assert "point opposite ways" in fit.warnings[0]
-    assert "not +y" in fit.warnings[1]
-    assert "ahead of" in fit.warnings[2] or "behind" in fit.warnings[2]
+    assert [j.sign for j in fit.joints] == [-1.0, 1.0]
+    assert fit.axis == (0.0, 1.0, 0.0)
+    # 25 kg 0.2 m ahead of 50 kg in m1 + m2: 0.1 m ahead of the ankle.
+    assert fit.com_offset == pytest.approx(0.1, abs=1e-12)
+    assert len(fit.warnings) == 1 and "0.1 m ahead of" in fit.warnings[0]
     result = run_cli("fit", "--model", str(path), "--ankle", "ankle_pitch", "--waist",
                      "waist_pitch")
     assert result.returncode == 0
-    assert result.stderr.count("warning:") == 3
-    assert result.stdout.count("#   WARNING: ") == 3
+    # The lean, and that the foot has no geometry for a support polygon.
+    assert result.stderr.count("warning:") == 2
+    assert "joint_signs: [-1.0, 1.0]" in result.stdout
+
+
+@pytest.mark.parametrize("case", ["three_d", "urdf"])
+def test_the_foot_rooted_fits_are_the_old_ones_bit_for_bit(tmp_path, case):
+    # Recorded from edcfcf4's --json (test/analysis/data/fit_foot_rooted.json): every key it
+    # printed, compared by repr (the same float bits), now that the tree may be rooted anywhere
+    # and URDF roots get a free joint.
+    old = json.loads((Path(__file__).parent / "data" / "fit_foot_rooted.json").read_text())[case]
+    path = tmp_path / ("three_d.xml" if case == "three_d" else "robot.urdf")
+    path.write_text(THREE_D if case == "three_d" else urdf())
+    lateral = ("ankle_roll", "waist_roll") if case == "three_d" else (None, None)
+    fit = fit_model(path, "ankle_pitch", "waist_pitch", *lateral)
+    new = {p.plane: p.as_dict() for p in fit.planes}
+
+    def same(a, b, where):
+        if isinstance(a, dict):
+            for key in a:
+                same(a[key], b[key], f"{where}.{key}")
+        elif isinstance(a, list):
+            assert len(a) == len(b), where
+            for i, (x, y) in enumerate(zip(a, b, strict=True)):
+                same(x, y, f"{where}[{i}]")
+        else:
+            assert repr(a) == repr(b), f"{where}: {a!r} then, {b!r} now"
+
+    same(old, new, case)
+    assert all(p.warnings == () for p in fit.planes)
 
 
 def test_the_fitted_parameters_control_the_rods_robot_better_than_the_papers(tmp_path):

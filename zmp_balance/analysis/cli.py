@@ -9,8 +9,10 @@ Subcommands (each takes ``--json``: one JSON object on stdout and nothing else):
     waterbed  --omega-max W --s-band-db DB --length L [--g] [--plot FILE.png]
     sensitivity [--params FILE] [--plot FILE.png]
     compare   [--params FILE] [--plot FILE.png]
-    fit       --model FILE (URDF or MJCF) --ankle JOINT --waist JOINT
-              [--lateral-ankle JOINT --lateral-waist JOINT]
+    fit       --model FILE (URDF or MJCF) --ankle JOINT[,JOINT] --waist JOINT[,JOINT]
+              [--lateral-ankle J[,J] --lateral-waist J[,J]] [--stance single|double]
+              [--foot left|right|BODY | --feet BODY[,BODY]] [--posture J=ANGLE,...]
+              [--keyframe NAME] [--sole PATTERN,...]
 
 ``--params FILE`` reads the controller's ROS 2 parameter YAML (``controller: ros__parameters:``
 or ``/**:``). Bad input (missing file, unknown key, bad value, bad argument) exits with status 2
@@ -545,22 +547,29 @@ def _compare_plot(config, path: str):
 
 
 def _cmd_fit(args) -> dict:
-    from zmp_balance.analysis.fit import fit_model, parameter_yaml
+    import shlex
 
-    fit = fit_model(args.model, args.ankle, args.waist, args.lateral_ankle, args.lateral_waist)
-    planes = [fit.sagittal] + ([fit.lateral] if fit.lateral is not None else [])
-    payload = {"model": fit.model, "note": fit.note,
-               "planes": {p.plane: p.as_dict() for p in planes}}
+    from zmp_balance.analysis.fit import fit_model, parameter_yaml, parse_posture
+
+    posture = parse_posture(args.posture) if args.posture else None
+    fit = fit_model(args.model, args.ankle, args.waist, args.lateral_ankle, args.lateral_waist,
+                    stance=args.stance, foot=args.foot, feet=args.feet, posture=posture,
+                    keyframe=args.keyframe, sole=",".join(args.sole) if args.sole else None)
+    payload = fit.as_dict()
     if not args.json:
-        command = " ".join(["zmp_analysis fit", f"--model {args.model}", f"--ankle {args.ankle}",
-                            f"--waist {args.waist}"]
-                           + ([f"--lateral-ankle {args.lateral_ankle}",
-                               f"--lateral-waist {args.lateral_waist}"]
-                              if args.lateral_ankle else []))
-        sys.stdout.write(parameter_yaml(fit, command))
-        for plane in planes:
-            for warning in plane.warnings:
-                sys.stderr.write(f"{PROG} fit: warning: {warning}\n")
+        words = ["zmp_analysis fit", f"--model {shlex.quote(args.model)}",
+                 f"--ankle {shlex.quote(args.ankle)}", f"--waist {shlex.quote(args.waist)}"]
+        for option, value in (("--lateral-ankle", args.lateral_ankle),
+                              ("--lateral-waist", args.lateral_waist),
+                              ("--stance", args.stance), ("--foot", args.foot),
+                              ("--feet", args.feet), ("--keyframe", args.keyframe)):
+            if value is not None:
+                words.append(f"{option} {shlex.quote(value)}")
+        for option, values in (("--posture", args.posture), ("--sole", args.sole)):
+            words += [f"{option} {shlex.quote(v)}" for v in values or ()]
+        sys.stdout.write(parameter_yaml(fit, " ".join(words)))
+        for warning in fit.all_warnings:
+            sys.stderr.write(f"{PROG} fit: warning: {warning}\n")
     return payload
 
 
@@ -641,16 +650,41 @@ def _parser() -> _Parser:
     p.set_defaults(handler=_cmd_compare)
 
     p = sub.add_parser("fit", parents=[common],
-                       help="two-mass parameters (m1, m2, l1, l2) of a URDF or MJCF robot, as "
-                            "the controller's parameter YAML (docs/fit.md)")
+                       help="two-mass parameters (m1, m2, l1, l2), joint signs and offsets and "
+                            "the support polygon of a URDF or MJCF robot, as the controller's "
+                            "parameter YAML (docs/fit.md)")
     p.add_argument("--model", required=True, metavar="FILE",
-                   help="the robot: URDF (.urdf) or MJCF (.xml), loaded with MuJoCo")
-    p.add_argument("--ankle", required=True, metavar="JOINT",
-                   help="sagittal ankle hinge (pitch), between the foot and the lower body")
-    p.add_argument("--waist", required=True, metavar="JOINT",
-                   help="sagittal waist hinge (pitch), between the lower and the upper body")
-    p.add_argument("--lateral-ankle", metavar="JOINT", help="lateral ankle hinge (roll)")
-    p.add_argument("--lateral-waist", metavar="JOINT", help="lateral waist hinge (roll)")
+                   help="the robot: URDF (.urdf) or MJCF (.xml), loaded with MuJoCo; the tree "
+                        "may be rooted anywhere (foot, pelvis)")
+    p.add_argument("--ankle", required=True, metavar="JOINT[,JOINT]",
+                   help="theta1 group: the stance ankle's pitch hinge, or both ankles' "
+                        "(double support)")
+    p.add_argument("--waist", required=True, metavar="JOINT[,JOINT]",
+                   help="theta2 group: a torso pitch hinge, or the hip pitch hinges of the "
+                        "legs in the lower body (the pelvis then moves with the upper body)")
+    p.add_argument("--lateral-ankle", metavar="JOINT[,JOINT]",
+                   help="lateral theta1 group: the ankle roll hinge(s)")
+    p.add_argument("--lateral-waist", metavar="JOINT[,JOINT]",
+                   help="lateral theta2 group: hip roll hinge(s) or a torso roll hinge")
+    p.add_argument("--stance", choices=("single", "double"),
+                   help="double: both feet on the floor, both legs are the lower body; single: "
+                        "one foot, the other leg moves with the pelvis (default: double for "
+                        "two --ankle joints, else single)")
+    p.add_argument("--foot", metavar="left|right|BODY",
+                   help="single support: the stance foot among the --ankle joints' feet (left: "
+                        "+y of the robot's centre of mass), or a body below an --ankle joint")
+    p.add_argument("--feet", metavar="BODY[,BODY]",
+                   help="the stance feet's bodies (default: the bodies below the --ankle "
+                        "joints, on the side away from --waist)")
+    p.add_argument("--posture", action="append", metavar="JOINT=ANGLE[,...]",
+                   help="fit at this posture (angles in rad, e.g. knees as the robot stands); "
+                        "the grouped joints' angles there are their offsets; repeatable")
+    p.add_argument("--keyframe", metavar="NAME",
+                   help="fit at this MJCF keyframe (--posture then changes single joints)")
+    p.add_argument("--sole", action="append", metavar="PATTERN[,PATTERN]",
+                   help="the soles: geom or body name patterns (fnmatch) on the stance feet "
+                        "(default: their collision geoms within 2 mm of the foot's lowest "
+                        "point); repeatable")
     p.set_defaults(handler=_cmd_fit)
     return parser
 
