@@ -256,6 +256,27 @@ def test_the_lateral_plane_in_double_support_is_refused(mjcf):
     with pytest.raises(FitError, match=r"0\.1 m off one line.*closed chain.*--stance single"):
         fit_model(mjcf, "l_ankle_pitch,r_ankle_pitch", "l_hip_pitch,r_hip_pitch",
                   "l_ankle_roll,r_ankle_roll", "torso_roll")
+    # MuJoCo's kinematics say why: both ankle rolls turned by theta (q = -theta) drive the
+    # right foot 0.2 theta into the floor as the left foot sees it; both pitches keep it put.
+    import mujoco
+    import numpy as np
+
+    m = mujoco.MjModel.from_xml_path(str(mjcf))
+    d = mujoco.MjData(m)
+
+    def right_foot_seen_from_the_left(turned: tuple[str, ...], theta: float):
+        d.qpos[:] = m.qpos0
+        for name in turned:
+            d.qpos[m.jnt_qposadr[m.joint(name).id]] = -theta
+        mujoco.mj_forward(m, d)
+        left, right = m.body("l_foot").id, m.body("r_foot").id
+        return d.xmat[left].reshape(3, 3).T @ (d.xpos[right] - d.xpos[left])
+
+    still = right_foot_seen_from_the_left((), 0.0)
+    rolled = right_foot_seen_from_the_left(("l_ankle_roll", "r_ankle_roll"), 1e-4) - still
+    pitched = right_foot_seen_from_the_left(("l_ankle_pitch", "r_ankle_pitch"), 1e-4) - still
+    assert rolled[2] == pytest.approx(-0.2 * 1e-4, rel=1e-6)
+    assert np.abs(pitched).max() < 1e-15
 
 
 # --------------------------------------------------------------------------------------------
@@ -344,6 +365,79 @@ def test_a_bent_knee_alone_tilts_the_floor_with_the_foot(mjcf):
     assert fit.posture == (("l_knee", 0.3),)
     # The sole stays flat under the ankle in the foot's frame.
     assert fit.support.x_range == pytest.approx((-0.06, 0.14), abs=1e-9)
+
+
+@pytest.mark.parametrize(("model", "args", "kwargs"), [
+    ("mjcf", ("l_ankle_pitch,r_ankle_pitch", "l_hip_pitch,r_hip_pitch"), {}),
+    ("mjcf", ("l_ankle_pitch,r_ankle_pitch", "torso_pitch"), {"keyframe": "crouch"}),
+    ("mjcf", ("l_ankle_pitch", "l_hip_pitch", "l_ankle_roll", "l_hip_roll"), {}),
+    ("mjcf", ("r_ankle_pitch", "torso_pitch"), {"posture": {"r_knee": 0.3}}),
+    ("urdf", ("l_ankle_pitch,r_ankle_pitch", "l_hip_pitch,r_hip_pitch"),
+     {"posture": {"l_hip_pitch": -0.2, "l_knee": 0.4, "l_ankle_pitch": 0.2,
+                  "r_hip_pitch": -0.2, "r_knee": 0.4, "r_ankle_pitch": -0.2}}),
+    ("urdf", ("r_ankle_pitch", "torso_pitch", "r_ankle_roll", "torso_roll"), {}),
+])
+def test_signs_and_c1_agree_with_mujoco_kinematics(mjcf, urdf, model, args, kwargs):
+    # Independently of the split: turn each group by +-1e-6 rad through its joints
+    # (q = q0 + sign * delta), let MuJoCo move the bodies, look at them from the stance foot
+    # (as if it stayed on the floor) and difference the centre of mass of m1 + m2 along the
+    # plane's forward: that is c1 (c2) of eq. (7), which the fit makes the model's exactly. A
+    # wrong sign turns it negative; a wrong split changes the masses in it. In double support
+    # the other foot must stay where it is (the group turns the legs together).
+    import mujoco
+    import numpy as np
+
+    path = mjcf if model == "mjcf" else urdf
+    fit = fit_model(path, *args, **kwargs)
+    m = mujoco.MjModel.from_xml_path(str(path))
+    if model == "urdf":  # as the fit loads it: the root link free, not fused into the world
+        spec = mujoco.MjSpec.from_file(str(path))
+        spec.worldbody.bodies[0].add_freejoint()
+        m = spec.compile()
+    d = mujoco.MjData(m)
+    base = m.key_qpos[0].copy() if "keyframe" in kwargs else m.qpos0.copy()
+    for name, value in kwargs.get("posture", {}).items():
+        base[m.jnt_qposadr[m.joint(name).id]] = value
+    feet = [m.body(f).id for f in fit.feet]
+
+    def seen_from_the_foot(qpos):
+        """Positions and rotations as the first stance foot sees them."""
+        d.qpos[:] = qpos
+        mujoco.mj_forward(m, d)
+        r, p = d.xmat[feet[0]].reshape(3, 3).copy(), d.xpos[feet[0]].copy()
+        return (lambda x: r.T @ (x - p)), (lambda b: r.T @ d.xmat[b].reshape(3, 3))
+
+    def other_feet(qpos):
+        where, turn = seen_from_the_foot(qpos)
+        return [np.concatenate([where(d.xpos[f]), turn(f).ravel()]) for f in feet[1:]]
+
+    feet0 = other_feet(base)
+    d.qpos[:] = m.qpos0
+    mujoco.mj_forward(m, d)  # up: the world's z as the foot sees it at qpos0 (flat on the floor)
+    up = d.xmat[feet[0]].reshape(3, 3).T @ np.array([0.0, 0.0, 1.0])
+    d.qpos[:] = base
+    mujoco.mj_forward(m, d)
+    r0 = d.xmat[feet[0]].reshape(3, 3).copy()
+    delta = 1e-6
+    for plane in fit.planes:
+        bodies = [m.body(b).id for b in set(plane.lower_bodies) | set(plane.upper_bodies)]
+        mass = np.array([m.body_mass[b] for b in bodies])
+        forward = np.cross(r0.T @ np.array(plane.axis), up)
+        total = plane.m1 + plane.m2
+        want = ((total * plane.l1 + plane.m2 * plane.l2) / total, plane.m2 * plane.l2 / total)
+        for joints, c in ((plane.ankle_joints, want[0]), (plane.waist_joints, want[1])):
+            coms = []
+            for step in (delta, -delta):
+                qpos = base.copy()
+                for j in joints:
+                    qpos[m.jnt_qposadr[m.joint(j.name).id]] += j.sign * step
+                where, _ = seen_from_the_foot(qpos)
+                xs = np.array([where(d.xipos[b]) for b in bodies])
+                coms.append((mass[:, None] * xs).sum(axis=0) / mass.sum())
+                for moved, still in zip(other_feet(qpos), feet0, strict=True):
+                    assert np.abs(moved - still).max() < 1e-10, (plane.plane, joints[0].name)
+            measured = float((coms[0] - coms[1]) @ forward) / (2 * delta)
+            assert measured == pytest.approx(c, rel=1e-6), (plane.plane, joints[0].name)
 
 
 # --------------------------------------------------------------------------------------------
