@@ -1209,6 +1209,11 @@ def _number(value: float) -> str:
     return mantissa + e + exponent
 
 
+def _rounded(value: float) -> float:
+    """``value`` [m] with the rounding noise below a picometre shown as 0 (comments only)."""
+    return 0.0 if abs(value) < 1e-12 else value
+
+
 def _numbers(values: Sequence[float]) -> str:
     return "[" + ", ".join(_number(v) for v in values) + "]"
 
@@ -1239,14 +1244,16 @@ def _describe(fit: PlaneFit) -> list[str]:
     axis_text, _ = _PLANE_AXES[fit.plane]
     for group, joints in (("theta1", fit.ankle_joints), ("theta2", fit.waist_joints)):
         for j in joints:
+            shift = f"q {'+' if j.offset < 0 else '-'} {abs(j.offset):.6g}" if j.offset else "q"
             lines.append(
-                f"  {group} = {j.sign:+.0f} (q - {j.offset:.6g}) of '{j.name}': its child body "
+                f"  {group} = {j.sign:+.0f} ({shift}) of '{j.name}': its child body "
                 f"is on the {'ground' if j.ground_side_child else 'far'} side, its axis along "
                 f"{'+' if j.axis_sign > 0 else '-'}{axis_text[1:]}")
     ahead = "ahead of" if fit.plane == "sagittal" else "to the right (-y) of"
+    lower, upper, both = (_rounded(v) for v in (fit.lower_com_offset, fit.upper_com_offset,
+                                                fit.com_offset))
     lines.append(f"  centres of mass {ahead} the ankle axis at the posture: lower "
-                 f"{fit.lower_com_offset:.4g} m, upper {fit.upper_com_offset:.4g} m, both "
-                 f"{fit.com_offset:.4g} m")
+                 f"{lower:.4g} m, upper {upper:.4g} m, both {both:.4g} m")
     for what, joints, offset in (("ankle", fit.ankle_joints, fit.axis_line_offsets[0]),
                                  ("waist", fit.waist_joints, fit.axis_line_offsets[1])):
         if len(joints) > 1:
@@ -1302,7 +1309,7 @@ def parameter_yaml(fit: RobotFit, command: str = "") -> str:
                                 for foot, geoms in support.sole_geoms.items()) + ")")
         head.append(f"#   the ankle point is {support.ankle_height:.4g} m above the floor "
                     f"(the model puts it on the floor)")
-    x, y = fit.static_cop
+    x, y = (_rounded(v) for v in fit.static_cop)
     head.append(f"# static CoP at the posture (centre of mass of m1 and m2): x {x:.4g} m, "
                 f"y {y:.4g} m in the ZMP frame")
     head += [f"#   WARNING: {w}" for w in fit.warnings]
