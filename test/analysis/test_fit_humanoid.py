@@ -250,6 +250,27 @@ def test_the_keyframe_is_a_posture_and_its_other_joints_are_held(mjcf):
     assert fit.posture_source == "keyframe 'crouch'"
 
 
+def test_a_floating_base_anywhere_gives_the_same_fit(tmp_path, mjcf):
+    # The pelvis on a free joint, the keyframe putting it elsewhere and pitched 0.1 rad: the
+    # floor follows the stance foot, so nothing changes but rounding.
+    text = (humanoid_mjcf().replace('<body name="pelvis" pos="0 0 1.0">',
+                                    '<body name="pelvis" pos="0 0 1.0"><freejoint/>')
+            .replace('<key name="crouch" qpos="',
+                     f'<key name="crouch" qpos="0.3 -0.2 0.9 {math.cos(0.05)} 0 '
+                     f'{math.sin(0.05)} 0 '))
+    free = tmp_path / "free.xml"
+    free.write_text(text)
+    groups = ("l_ankle_pitch,r_ankle_pitch", "l_hip_pitch,r_hip_pitch")
+    a = fit_model(mjcf, *groups, keyframe="crouch")
+    b = fit_model(free, *groups, keyframe="crouch")
+    for key in ("m1", "m2", "l1", "l2", "h1", "h_waist", "com_offset", "inertia_ratio_lower",
+                "inertia_ratio_upper"):
+        assert getattr(b.sagittal, key) == pytest.approx(getattr(a.sagittal, key), abs=1e-12)
+    assert corners(b.support.polygon) == pytest.approx(corners(a.support.polygon), abs=1e-12)
+    assert b.static_cop == pytest.approx(a.static_cop, abs=1e-12)
+    assert b.posture == a.posture and b.all_warnings == []
+
+
 def test_the_lateral_plane_in_double_support_is_refused(mjcf):
     # The ankle roll axes are 0.2 m apart: legs, pelvis and floor are a parallelogram in which
     # the pelvis cannot roll about an ankle axis, which the two-mass model has it do.

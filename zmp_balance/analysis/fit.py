@@ -61,7 +61,7 @@ import json
 import math
 import xml.etree.ElementTree as ET
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -294,7 +294,7 @@ class RobotFit:
     posture_source: str = "qpos0"
     static_cop: tuple[float, float] = (0.0, 0.0)
     support: Support | None = None
-    warnings: tuple[str, ...] = field(default=())
+    warnings: tuple[str, ...] = ()
 
     @property
     def planes(self) -> list[PlaneFit]:
