@@ -92,11 +92,15 @@ class ParamSpec:
     max_reason: str = ""
     choices: tuple[str, ...] = ()
     live: frozenset[str] = frozenset()
+    array_kind: str = ""
+    """The kind of a parameter whose default is an empty list (nothing to infer it from)."""
 
     @property
     def kind(self) -> str:
         """ROS type name: bool, integer, double, string, double_array, integer_array,
         string_array."""
+        if self.array_kind:
+            return self.array_kind
         d = self.default
         if isinstance(d, bool):
             return "bool"
@@ -233,6 +237,20 @@ SCHEMA: tuple[ParamSpec, ...] = (
           "(also ZMP y, roll joints lateral.joint_names; command [joint_names, "
           "lateral.joint_names]; docs/planes.md)", (CONTROLLER, PLANT, ANALYSIS)),
     *_plane_specs(),
+    _spec("support_polygon", [],
+          "The support polygon [x1, y1, x2, y2, ...] in frame_id, counterclockwise (e.g. the "
+          "hull of both soles in double support; zmp_analysis fit prints it); empty: the "
+          "rectangle support_interval x lateral.support_interval. balance_mode mpc with two "
+          "planes keeps the ZMP inside it, and the references are clamped to it",
+          (CONTROLLER, ANALYSIS), live=_LIVE, array_kind="double_array"),
+    _spec("posture.joint_names", [],
+          "Joints in no group that the robot holds at a posture (knees, hip yaw, ...; "
+          "zmp_analysis fit prints them): plant_simulator holds them there, the controller "
+          "commands them there with command_interface position", (CONTROLLER, PLANT),
+          array_kind="string_array"),
+    _spec("posture.positions", [],
+          "The posture of posture.joint_names [rad], one each", (CONTROLLER, PLANT),
+          array_kind="double_array"),
     _spec("joint_group_tolerance", 0.05,
           "Largest disagreement [rad] within a joint group, |sign (q - offset) - theta|, "
           "before safe mode (a robot whose legs no longer move together)", (CONTROLLER,),

@@ -153,6 +153,9 @@ def _descriptor(spec: ParamSpec, read_only: bool) -> ParameterDescriptor:
         constraints = f"one of: {', '.join(spec.choices)}"
     descriptor = ParameterDescriptor(description=description, additional_constraints=constraints,
                                      read_only=read_only)
+    if spec.array_kind:
+        # rclpy declares [] as a byte array; a list of the real kind must still be accepted.
+        descriptor.dynamic_typing = True
     if spec.kind == "double" and (spec.min_value is not None or spec.max_value is not None):
         low = -math.inf if spec.min_value is None else float(spec.min_value)
         high = math.inf if spec.max_value is None else float(spec.max_value)
