@@ -53,7 +53,15 @@ def test_the_lateral_plane_has_its_own_parameters_and_its_support_interval_mirro
      "parameter 'lateral.support_interval' = [0.1, -0.1]: must be [low, high]"),
     ({**TWO, "lateral.joint_names": ["waist_pitch", "x"]},
      "parameter 'lateral.joint_names' = ['waist_pitch', 'x']: must differ from joint_names"),
-    ({**TWO, "balance_mode": "mpc"}, "parameter 'balance_mode' = 'mpc': needs planes [sagittal]"),
+    ({**TWO, "support_polygon": [0.0, 0.0, 0.1, 0.0]}, "parameter 'support_polygon' = [0.0, "),
+    ({**TWO, "support_polygon": [0.2, 0.05, 0.2, -0.05, -0.05, -0.05]},
+     "parameter 'support_polygon' = [0.2, 0.05, 0.2, -0.05, -0.05, -0.05]: support polygon "
+     "must be convex with its vertices counterclockwise"),
+    ({**TWO, "posture.joint_names": ["knee", "ankle_roll"], "posture.positions": [0.3, 0.0]},
+     "parameter 'posture.joint_names' = ['knee', 'ankle_roll']: must not name joints of the "
+     "joint groups"),
+    ({**TWO, "posture.joint_names": ["knee"], "posture.positions": []},
+     "parameter 'posture.positions' = []: must be 1 angles"),
     ({**TWO, "lateral.weights.R_tilde": [1.0]},
      "parameter 'lateral.weights.R_tilde' = "),
 ])
@@ -61,6 +69,29 @@ def test_bad_lateral_parameters_are_named(values, message):
     with pytest.raises(ParameterError) as error:
         controller_config(values)
     assert str(error.value).startswith(message)
+
+
+def test_a_support_polygon_clamps_the_reference_inside_it_less_the_margin():
+    # A diamond: the corner (0.2, 0.05) of the rectangle is outside it.
+    diamond = [0.0, -0.08, 0.16, 0.0, 0.0, 0.08, -0.04, 0.0]
+    config = controller_config({**TWO, "support_polygon": diamond, "reference_margin": 0.01})
+    assert config.support_polygon == ((0.0, -0.08), (0.16, 0.0), (0.0, 0.08), (-0.04, 0.0))
+    assert controller_config({"support_polygon": diamond}).support_polygon is None  # x only
+    sup = Supervisor(config, [ServoController(K, c.acceleration_limits) for c in config.planes])
+    sup.on_reference(0.02, 0.01)  # inside: kept
+    assert (sup.planes[0].reference, -sup.planes[1].reference) == (0.02, 0.01)
+    sup.on_reference(0.12, 0.06)  # outside: the nearest point of the diamond less 1 cm
+    x, y = sup.planes[0].reference, -sup.planes[1].reference
+    # The edge (0.16, 0) - (0, 0.08) has the outward normal (1, 2)/sqrt(5) and offset
+    # 0.16/sqrt(5); shrunk by 0.01: (x + 2 y)/sqrt(5) = 0.16/sqrt(5) - 0.01, and the nearest
+    # point lies along the normal from (0.12, 0.06), inside the edge's span.
+    r5 = math.sqrt(5.0)
+    assert (x + 2 * y) / r5 == pytest.approx(0.16 / r5 - 0.01, abs=1e-12)
+    assert (0.12 - x) * 2 == pytest.approx(0.06 - y, abs=1e-12)  # (dx, dy) parallel to (1, 2)
+    sup.on_reference(0.2, 0.05)  # nearest to the shrunk corner on the x axis
+    corner = 0.16 - 0.01 * r5  # (x + 2y) and (x - 2y) both 0.16 - 0.01 sqrt(5)
+    assert (sup.planes[0].reference, -sup.planes[1].reference) == pytest.approx((corner, 0.0),
+                                                                                abs=1e-12)
 
 
 def test_the_plant_refuses_the_lateral_plane_on_engines_without_it():

@@ -38,6 +38,7 @@ from zmp_balance.control.options import (
     MpcOptions,
     OutputOptions,
     PlaneConfig,
+    Posture,
     SupervisorOptions,
     WrenchInput,
     WrenchSensor,
@@ -366,10 +367,8 @@ def controller_config(values: Mapping[str, Any]) -> ControllerConfig:
         raise ParameterError("balance_mode", mode,
                              f"needs design: discrete (the MPC predicts with the sampled "
                              f"design), got design {design!r}")
-    if mode == "mpc" and len(names) > 1:
-        raise ParameterError("balance_mode", "mpc",
-                             "needs planes [sagittal]: the support MPC constrains the sagittal "
-                             "ZMP only so far (docs/planes.md)")
+    mpc = mpc_options(v, [p.support_interval for p in plane_configs],
+                      margin if mode == "mpc" else None)
     return ControllerConfig(
         planes=plane_configs,
         control_rate_hz=rate(v, "control_rate_hz"),
@@ -383,13 +382,60 @@ def controller_config(values: Mapping[str, Any]) -> ControllerConfig:
             resume_blend_time=non_negative("resume_blend_time", v["resume_blend_time"]),
             group_tolerance=positive("joint_group_tolerance", v["joint_group_tolerance"])),
         balance_mode=mode,
-        mpc=mpc_options(v, [p.support_interval for p in plane_configs],
-                        margin if mode == "mpc" else None),
+        mpc=mpc,
         zmp_source=choice(v, "zmp_source"),
         wrench=wrench_input(v),
         frame_id=frame_name(v, "frame_id"),
         output=output_options(v),
+        support_polygon=support_polygon(v, len(names), margin,
+                                        mpc.zmp_margin if mode == "mpc" else None),
+        posture=posture(v, [name for plane in plane_configs for name in plane.joints.names]),
     )
+
+
+def support_polygon(values: Mapping[str, Any], planes: int, reference_margin: float,
+                    zmp_margin: Any) -> tuple[tuple[float, float], ...] | None:
+    """``support_polygon``: None (empty), or >= 3 vertices (x, y), convex, counterclockwise,
+    with room inside for the reference margin (and the MPC's)."""
+    from zmp_balance.control.support import SupportPolygon
+
+    value = values["support_polygon"]
+    if isinstance(value, list | tuple) and len(value) == 0:
+        return None
+    flat = finite_vector("support_polygon", value)
+    if flat.size < 6 or flat.size % 2:
+        raise ParameterError("support_polygon", value, "must be [x1, y1, x2, y2, ...]: at least "
+                                                       "3 vertices (x, y), or empty")
+    vertices = tuple((float(flat[2 * k]), float(flat[2 * k + 1])) for k in range(flat.size // 2))
+    for margin in (reference_margin, zmp_margin):
+        if margin is None:
+            continue
+        try:
+            SupportPolygon(vertices, float(margin))
+        except ValueError as error:
+            raise ParameterError("support_polygon", value, str(error)) from None
+    # One plane bounds only x, by support_interval: the polygon (a fact about the feet, as
+    # zmp_analysis fit prints it) is checked but not used.
+    return vertices if planes > 1 else None
+
+
+def posture(values: Mapping[str, Any], grouped: Sequence[str]) -> Posture:
+    """``posture.joint_names`` (distinct, in no joint group) and ``posture.positions``."""
+    names = values["posture.joint_names"]
+    if (not isinstance(names, list | tuple)
+            or not all(isinstance(n, str) and n for n in names) or len(set(names)) != len(names)):
+        raise ParameterError("posture.joint_names", names, "must be distinct non-empty names")
+    clash = sorted(set(names) & set(grouped))
+    if clash:
+        raise ParameterError("posture.joint_names", list(names),
+                             f"must not name joints of the joint groups ({clash})")
+    positions = values["posture.positions"]
+    array = finite_vector("posture.positions", positions) if len(positions) else np.zeros(0)
+    if array.size != len(names) or np.any(np.abs(array) > math.pi):
+        raise ParameterError("posture.positions", positions,
+                             f"must be {len(names)} angles in [-pi, pi] rad, one per "
+                             f"posture.joint_names entry")
+    return Posture(tuple(names), tuple(float(q) for q in array))
 
 
 # --------------------------------------------------------------------------------------------

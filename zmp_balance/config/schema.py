@@ -26,6 +26,12 @@ import numpy as np
 
 from zmp_balance.control.design import DEFAULT_CONTROL_RATE_HZ, LqWeights
 from zmp_balance.control.model import LATERAL, SAGITTAL, RobotParameters
+from zmp_balance.control.mpc import (
+    DEFAULT_BLOCKS,
+    DEFAULT_HORIZON,
+    DEFAULT_SLACK_WEIGHT,
+    DEFAULT_ZMP_MARGIN,
+)
 from zmp_balance.errors import ParameterError
 
 __all__ = [
@@ -56,8 +62,6 @@ PLANE_CHOICES = ((SAGITTAL,), (SAGITTAL, LATERAL))
 LATERAL_PREFIX = "lateral."
 """Prefix of the lateral plane's parameters: ``lateral.<name>`` for each PLANE_PARAMETERS name."""
 
-MPC_DEFAULT_BLOCKS = (0.002, 0.004, 0.008, 0.016, 0.03, 0.05, 0.08, 0.12, 0.2, 0.3)
-"""Default ``mpc.blocks`` [s]: dense where the correction acts first, sparse later."""
 MPC_MAX_HORIZON = 5.0
 """Largest ``mpc.horizon`` [s]: the MPC's build time grows with horizon x rate (1.2 s at
 500 Hz: 64 ms) and its QP rows with the horizon."""
@@ -240,8 +244,9 @@ SCHEMA: tuple[ParamSpec, ...] = (
     _spec("support_polygon", [],
           "The support polygon [x1, y1, x2, y2, ...] in frame_id, counterclockwise (e.g. the "
           "hull of both soles in double support; zmp_analysis fit prints it); empty: the "
-          "rectangle support_interval x lateral.support_interval. balance_mode mpc with two "
-          "planes keeps the ZMP inside it, and the references are clamped to it",
+          "rectangle support_interval x lateral.support_interval. With two planes the "
+          "references are clamped to it and balance_mode mpc keeps the ZMP inside it; one "
+          "plane uses support_interval",
           (CONTROLLER, ANALYSIS), live=_LIVE, array_kind="double_array"),
     _spec("posture.joint_names", [],
           "Joints in no group that the robot holds at a posture (knees, hip yaw, ...; "
@@ -290,24 +295,23 @@ SCHEMA: tuple[ParamSpec, ...] = (
           "'lq': the LQ servo (eq. 10-12); 'mpc': the LQ servo corrected by a linear MPC that "
           "keeps the ZMP inside support_interval less mpc.zmp_margin (needs design discrete; "
           "docs/support_constraints.md)", (CONTROLLER,), live=_LIVE, choices=("lq", "mpc")),
-    _spec("mpc.zmp_margin", 0.005,
+    _spec("mpc.zmp_margin", DEFAULT_ZMP_MARGIN,
           "balance_mode mpc: the predicted ZMP is kept inside support_interval shrunk by this "
           "[m]; at most reference_margin - 0.002 (a clamped reference must settle inside it)",
           (CONTROLLER,), live=_LIVE, min_value=0.0),
-    _spec("mpc.horizon", 1.2,
+    _spec("mpc.horizon", DEFAULT_HORIZON,
           "balance_mode mpc: prediction over which the ZMP, joint and command constraints are "
-          "checked [s] (about 3.5/omega of the default robot, omega = sqrt(g/z_com): a capture "
-          "is decided within it)", (CONTROLLER,), live=_LIVE, min_value=0.0,
+          "checked [s]", (CONTROLLER,), live=_LIVE, min_value=0.0,
           max_value=MPC_MAX_HORIZON,
           max_reason="the MPC's build time and QP grow with the horizon"),
-    _spec("mpc.blocks", list(MPC_DEFAULT_BLOCKS),
+    _spec("mpc.blocks", list(DEFAULT_BLOCKS),
           "balance_mode mpc: durations [s] over which the correction is held (the LQ law after "
           "their sum, which must not exceed mpc.horizon)", (CONTROLLER,), live=_LIVE),
     _spec("mpc.time_budget", 0.25,
           "balance_mode mpc: a QP solve longer than this fraction of the control period (wall "
           "time) falls back to the LQ law for that period", (CONTROLLER,), live=_LIVE,
           min_value=0.0, max_value=1.0, max_reason="a fraction of the control period"),
-    _spec("mpc.slack_weight", 1e4,
+    _spec("mpc.slack_weight", DEFAULT_SLACK_WEIGHT,
           "balance_mode mpc: exact penalty of a soft-constraint violation [cost per m]",
           (CONTROLLER,), live=_LIVE, min_value=0.0),
     _spec("mpc.inject_failure_every", 0,

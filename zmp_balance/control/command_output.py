@@ -154,6 +154,9 @@ class CommandOutput:
         self._joints = [plane.joints for plane in config.planes]
         self._names = config.plane_names
         self._position = self.interface == "position"
+        # A position command also holds the posture joints where they stand; a zero
+        # acceleration or velocity would not hold them (they stay with the robot's own drives).
+        self._posture = list(config.posture.positions) if self._position else []
         self.size = len(config.joint_names)
 
     @property
@@ -173,6 +176,8 @@ class CommandOutput:
                                                       self._joints, strict=True)):
             values = output.output(command[2 * k], command[2 * k + 1], sup, now)
             data.extend(joints.fan_out(values, self._position))
+        if self._posture:
+            data.extend(self._posture)
         return data
 
     def diagnostics(self) -> dict[str, str]:

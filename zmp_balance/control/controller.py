@@ -24,7 +24,6 @@ import math
 import threading
 import time
 from collections.abc import Callable, Sequence
-from typing import Any
 
 import numpy as np
 
@@ -32,7 +31,7 @@ from zmp_balance.control.command_output import CommandOutput
 from zmp_balance.control.design import LqDesign, LqDesignError, LqWeights, two_mass_servo_design
 from zmp_balance.control.law import ServoController
 from zmp_balance.control.model import SAGITTAL
-from zmp_balance.control.mpc import MpcCounters, SupportMpc, support_mpc_for
+from zmp_balance.control.mpc import MpcCounters, MpcPlane, SupportMpc, support_mpc
 from zmp_balance.control.options import ControllerConfig, PlaneConfig
 from zmp_balance.control.supervisor import (
     LoopStats,
@@ -97,20 +96,44 @@ def design_for(config: ControllerConfig, plane: PlaneConfig | None = None) -> Lq
                              f"no LQ design ({config.design}): {error}") from None
 
 
-def build_mpc(config: ControllerConfig, design: LqDesign,
+def build_mpc(config: ControllerConfig, designs: Sequence[LqDesign],
               clock: Callable[[], float] = time.perf_counter) -> SupportMpc:
-    """The support MPC of ``config`` on ``design``, with its errors as one-line
-    ParameterErrors (``clock``: the wall clock its time budget is measured on)."""
+    """The support MPC of ``config`` over every plane on ``designs`` (one per plane): each
+    plane's interval, or the support polygon; its errors as one-line ParameterErrors.
+    ``clock``: the wall clock its time budget is measured on."""
+    options = config.mpc
+    planes = [MpcPlane(design, plane.acceleration_limits, plane.support_interval,
+                       plane.mpc_joint_bounds, plane.robot, "xy"[plane.axis], plane.sign)
+              for plane, design in zip(config.planes, designs, strict=True)]
     try:
-        mpc = support_mpc_for(config, design)
+        return support_mpc(planes, config.support_polygon, zmp_margin=options.zmp_margin,
+                           horizon=options.horizon, blocks=options.blocks,
+                           slack_weight=options.slack_weight, time_budget=options.time_budget,
+                           inject_failure_every=options.inject_failure_every, clock=clock)
     except ImportError as error:
         raise ParameterError("balance_mode", "mpc", f"needs the daqp package ({error}); "
                                                     f"pip install daqp") from None
     except ValueError as error:
         raise ParameterError("balance_mode", "mpc", f"no MPC with these parameters: "
                                                     f"{error}") from None
-    mpc._clock = clock
-    return mpc
+
+
+class MpcLaws:
+    """The support MPC as the supervisor's law over every plane: one constrained step of all
+    planes per period (``SupportMpc.step_planes``); ``controllers``: its planes' views (their
+    integrators, bumpless transfer and limits)."""
+
+    __slots__ = ("controllers", "mpc")
+
+    def __init__(self, mpc: SupportMpc) -> None:
+        self.mpc = mpc
+        self.controllers = list(mpc.planes)
+
+    def step(self, inputs: Sequence[tuple[float, float, float, float, float, float]],
+             dts: Sequence[float]) -> list:
+        return self.mpc.step_planes([values[:4] for values in inputs],
+                                    [values[4] for values in inputs],
+                                    [values[5] for values in inputs], dts[0])
 
 
 def format_gain(design: LqDesign) -> str:
@@ -134,18 +157,19 @@ class BalanceController:
         self.servos = [ServoController(design.K, plane.acceleration_limits)
                        for design, plane in zip(self.designs, config.planes, strict=True)]
         # balance_mode mpc: the MPC, built here before any timer runs (tens of ms).
-        self.mpc = build_mpc(config, self.designs[0], clock) \
+        self.mpc = build_mpc(config, self.designs, clock) \
             if config.balance_mode == "mpc" else None
         self.supervisor = Supervisor(config, self._law())
         self.output = CommandOutput(config)
         self.stats = LoopStats()
         self._throttle = Throttle(WARN_PERIOD)
-        self.mpc_counters = self.mpc.counters if self.mpc is not None else MpcCounters()
+        # Each plane's MPC counters, kept across rebuilds (the diagnostics count on).
+        self.mpc_counters = [plane.counters for plane in self.mpc.planes] \
+            if self.mpc is not None else [MpcCounters() for _ in config.planes]
         self._mpc_generation = 0  # of the newest MPC requested; a worker's older one is dropped
-        self._mpc_ready: tuple[int, SupportMpc, LqDesign] | None = None
+        self._mpc_ready: tuple[int, SupportMpc, list[LqDesign]] | None = None
         self.mpc_rebuilds = 0
         self.mpc_build_error = ""
-        self._mpc_max_solve = math.nan
         self._fallbacks_seen = 0
         self._pending: tuple[ControllerConfig, list[LqDesign] | None, bool] | None = None
         self.gain_updates = 0
@@ -154,11 +178,8 @@ class BalanceController:
         self.zmp_input = (" and ".join(s.topic for s in config.wrench.sensors)
                           if config.zmp_source == "wrench" else "zmp/measured")
 
-    def _law(self) -> PlaneLaws:
-        controllers: list[Any] = list(self.servos)
-        if self.mpc is not None:
-            controllers[0] = self.mpc
-        return PlaneLaws(controllers)
+    def _law(self) -> PlaneLaws | MpcLaws:
+        return PlaneLaws(self.servos) if self.mpc is None else MpcLaws(self.mpc)
 
     @property
     def topic(self) -> str:
@@ -290,38 +311,35 @@ class BalanceController:
         self.output.configure(config)
         names = list(changed)
         log: list[str] = []
-        if designs is not None:
-            for k in range(1, len(designs)):
-                self.servos[k].set_gain(designs[k].K)
-                self.designs[k] = designs[k]
         if config.balance_mode == "mpc":
             if rebuild:
                 # The running law keeps commanding until the new MPC is built (worker thread).
-                self._request_mpc(config, designs[0] if designs else self.designs[0], names,
-                                  log)
+                self._request_mpc(config, designs or list(self.designs), names, log)
             return log
-        if self.mpc is not None:  # mpc -> lq: the servo takes over the integrators at once
+        if self.mpc is not None:  # mpc -> lq: the servos take over the integrators at once
             self._request_mpc(None, None, names, log)
         if designs is not None:
-            self.servos[0].set_gain(designs[0].K)  # one assignment of the new gain tuple
-            self.designs[0] = designs[0]
+            for servo, design in zip(self.servos, designs, strict=True):
+                servo.set_gain(design.K)  # one assignment of the new gain tuple
+            self.designs = list(designs)
             self.gain_updates += 1
             log.append(f"re-designed after {names}: K = {format_gain(designs[0])}")
         return log
 
     # -- the MPC, rebuilt off the control path --------------------------------------------
 
-    def _request_mpc(self, config: ControllerConfig | None, design: LqDesign | None,
+    def _request_mpc(self, config: ControllerConfig | None, designs: list[LqDesign] | None,
                      names: list[str], log: list[str]) -> None:
-        """Build the MPC of ``config`` in a worker thread (None: back to the LQ servo now)."""
+        """Build the MPC of ``config`` in a worker thread (None: back to the LQ servos now)."""
         self._mpc_generation += 1
         generation = self._mpc_generation
-        if config is None or design is None:
+        if config is None or designs is None:
             self._mpc_ready = None
-            sagittal = self.supervisor.sagittal
-            current = sagittal.controller
-            self.servos[0].reset(current.z, current.v)
-            self.servos[0].set_limits(self.config.sagittal.acceleration_limits)
+            for servo, sup, plane in zip(self.servos, self.supervisor.planes,
+                                         self.config.planes, strict=True):
+                current = sup.controller
+                servo.reset(current.z, current.v)
+                servo.set_limits(plane.acceleration_limits)
             self.mpc = None
             self.supervisor.set_law(self._law())
             log.append(f"balance_mode lq after {names}: the LQ servo commands")
@@ -329,14 +347,14 @@ class BalanceController:
 
         def build() -> None:
             try:
-                mpc = build_mpc(config, design, self._clock)
+                mpc = build_mpc(config, designs, self._clock)
             except ParameterError as error:
                 self.mpc_build_error = str(error)
                 self._log.append((ERROR, f"MPC not rebuilt after {names}: {error}; the running "
                                          f"controller stays"))
                 return
             if generation == self._mpc_generation:  # else a newer request supersedes it
-                self._mpc_ready = (generation, mpc, design)
+                self._mpc_ready = (generation, mpc, designs)
 
         threading.Thread(target=build, name="mpc_build", daemon=True).start()
 
@@ -345,20 +363,24 @@ class BalanceController:
         ready, self._mpc_ready = self._mpc_ready, None
         if ready is None or ready[0] != self._mpc_generation:
             return
-        _, mpc, design = ready
-        current = self.supervisor.sagittal.controller
-        mpc.reset(current.z, current.v)  # the integrators carry over: no bump
-        mpc.set_limits(self.config.sagittal.acceleration_limits)
-        mpc.counters = self.mpc_counters  # the diagnostics count on across rebuilds
+        _, mpc, designs = ready
+        for view, sup, plane, counters in zip(mpc.planes, self.supervisor.planes,
+                                              self.config.planes, self.mpc_counters, strict=True):
+            current = sup.controller
+            view.reset(current.z, current.v)  # the integrators carry over: no bump
+            view.set_limits(plane.acceleration_limits)
+            view.counters = counters  # the diagnostics count on across rebuilds
         self.mpc = mpc
         self.supervisor.set_law(self._law())
         self.mpc_rebuilds += 1
         self.mpc_build_error = ""
-        if design is not self.designs[0]:
-            self.servos[0].set_gain(design.K)
-            self.designs[0] = design
+        if any(new is not old for new, old in zip(designs, self.designs, strict=True)):
+            for servo, design in zip(self.servos, designs, strict=True):
+                servo.set_gain(design.K)
+            self.designs = list(designs)
             self.gain_updates += 1
-        self._log.append((OK, f"support MPC (re)built and running: K = {format_gain(design)}"))
+        self._log.append((OK, f"support MPC (re)built and running: K = "
+                              f"{format_gain(designs[0])}"))
 
     def take_log(self) -> list[tuple[int, str]]:
         """(level, line) of what happened off the inputs since the last call (MPC swaps and
@@ -373,20 +395,18 @@ class BalanceController:
 
     # -- diagnostics -------------------------------------------------------------------------
 
-    def _mpc_diagnostics(self) -> dict[str, str]:
-        counters = self.mpc_counters
+    def _mpc_diagnostics(self, counters: MpcCounters) -> dict[str, str]:
         times, counters.solve_times = counters.solve_times, []  # this window's solves
         if times:
             window = np.asarray(times) * 1e6
             p50, p99, peak = (float(np.percentile(window, 50)), float(np.percentile(window, 99)),
                               float(window.max()))
-            self._mpc_max_solve = peak if not peak <= self._mpc_max_solve else \
-                self._mpc_max_solve
+            counters.max_solve_us = peak if not peak <= counters.max_solve_us else \
+                counters.max_solve_us
         else:
             p50 = p99 = peak = math.nan
         budget = self.config.mpc.time_budget / self.config.control_rate_hz
         return {
-            "balance_mode": "mpc" if self.mpc is not None else "lq",
             "mpc_periods": str(counters.periods),
             "mpc_active": str(counters.active),
             "mpc_solves": str(counters.solved),
@@ -399,11 +419,12 @@ class BalanceController:
             "mpc_solve_time_p50_us": _num(p50),
             "mpc_solve_time_p99_us": _num(p99),
             "mpc_solve_time_max_us": _num(peak),
-            "mpc_solve_time_max_total_us": _num(self._mpc_max_solve),
+            "mpc_solve_time_max_total_us": _num(counters.max_solve_us),
             "mpc_time_budget_us": _num(budget * 1e6),
-            "mpc_rebuilds": str(self.mpc_rebuilds),
-            "mpc_build_error": self.mpc_build_error,
         }
+
+    def _fallbacks(self) -> int:
+        return sum(counters.fallbacks for counters in self.mpc_counters)
 
     def _status(self) -> tuple[int, str]:
         sup = self.supervisor
@@ -411,10 +432,12 @@ class BalanceController:
         if mode is Mode.ACTIVE:
             if any(s.saturated for s in sup.planes):
                 return WARN, "command saturated at acceleration_limits"
-            if self.mpc is not None and self.mpc_counters.fallbacks > self._fallbacks_seen:
+            fallbacks = self._fallbacks()
+            if self.mpc is not None and fallbacks > self._fallbacks_seen:
+                latest = ", ".join(c.last_fallback for c in self.mpc_counters if c.last_fallback)
                 return (WARN, f"MPC fell back to the LQ law in "
-                              f"{self.mpc_counters.fallbacks - self._fallbacks_seen} period(s) "
-                              f"of this window (latest: {self.mpc_counters.last_fallback})")
+                              f"{fallbacks - self._fallbacks_seen} period(s) of this window "
+                              f"(latest: {latest})")
             if self.output.clipped:
                 return WARN, "setpoint clipped at velocity_limits or joint_position_limits"
             return OK, "tracking the ZMP reference"
@@ -468,7 +491,7 @@ class BalanceController:
         window = now - self._last_diag
         self._last_diag = now
         level, message = self._status()
-        self._fallbacks_seen = self.mpc_counters.fallbacks
+        self._fallbacks_seen = self._fallbacks()
         values: dict[str, str] = {
             "watchdog": sup.mode.value,
             "planes": ",".join(config.plane_names),
@@ -487,11 +510,15 @@ class BalanceController:
             "rejected_messages": str(sum(s.counters.rejected for s in sup.planes)
                                      + sup.wrench_counters.rejected),
         }
-        for plane_sup, design in zip(sup.planes, self.designs, strict=True):
+        values["balance_mode"] = "mpc" if self.mpc is not None else "lq"
+        values["mpc_rebuilds"] = str(self.mpc_rebuilds)
+        values["mpc_build_error"] = self.mpc_build_error
+        for plane_sup, design, counters in zip(sup.planes, self.designs, self.mpc_counters,
+                                               strict=True):
             prefix = plane_prefix(plane_sup.name)
-            values.update({prefix + k: v
-                           for k, v in self._plane_diagnostics(plane_sup, design).items()})
-        values.update(self._mpc_diagnostics())
+            values.update({prefix + k: v for k, v in {
+                **self._plane_diagnostics(plane_sup, design),
+                **self._mpc_diagnostics(counters)}.items()})
         values["zmp_source"] = config.zmp_source
         values["command_interface"] = self.output.interface
         values.update(self.output.diagnostics())

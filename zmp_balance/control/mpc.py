@@ -69,6 +69,8 @@ from zmp_balance.control.options import ControllerConfig
 __all__ = [
     "DEFAULT_BLOCKS",
     "DEFAULT_HORIZON",
+    "DEFAULT_SLACK_WEIGHT",
+    "DEFAULT_ZMP_MARGIN",
     "FailingSolver",
     "InjectedFailureError",
     "MpcCounters",
@@ -95,6 +97,15 @@ DEFAULT_BLOCKS = (0.002, 0.004, 0.008, 0.016, 0.03, 0.05, 0.08, 0.12, 0.2, 0.3)
 """Durations [s] over which the correction c is held; c = 0 (the LQ law) after their sum
 (the ``mpc.blocks`` default of the parameter schema)."""
 
+DEFAULT_ZMP_MARGIN = 0.005
+"""Distance [m] the predicted ZMP is kept inside the support (the ``mpc.zmp_margin`` default;
+at most ``reference_margin`` − 0.002 m, docs/support_constraints.md)."""
+
+DEFAULT_SLACK_WEIGHT = 1e4
+"""Exact penalty [cost per m] of a soft-constraint violation (the ``mpc.slack_weight``
+default): well above the multipliers a feasible correction needs (about 1e2 per m for the
+default robot)."""
+
 
 @dataclass
 class MpcCounters:
@@ -116,6 +127,8 @@ class MpcCounters:
     last_fallback: str = ""
     solve_times: list[float] = field(default_factory=list)
     keep: int = 100_000
+    max_solve_us: float = math.nan
+    """Longest solve [µs] the diagnostics have reported so far (their running maximum)."""
 
     def record_time(self, seconds: float) -> None:
         if len(self.solve_times) >= self.keep:
@@ -788,7 +801,8 @@ def _check_inputs(states: Sequence[Sequence[float]], zmps: Sequence[float],
 
 def support_mpc(planes: Sequence[MpcPlane], polygon: Sequence[Sequence[float]] | None = None,
                 *, zmp_margin: float, horizon: float = DEFAULT_HORIZON,
-                blocks: Sequence[float] = DEFAULT_BLOCKS, slack_weight: float = 1e4,
+                blocks: Sequence[float] = DEFAULT_BLOCKS,
+                slack_weight: float = DEFAULT_SLACK_WEIGHT,
                 time_budget: float | None = 0.25, inject_failure_every: int = 0,
                 solver: QpSolver | Sequence[QpSolver] | None = None,
                 clock: Callable[[], float] = time.perf_counter) -> SupportMpc:
@@ -875,10 +889,10 @@ class SupportMpc:
 
     def __init__(self, planes: Sequence[MpcPlane],
                  polygon: Sequence[Sequence[float]] | None = None, *,
-                 zmp_margin: float = 0.01, horizon: float = DEFAULT_HORIZON,
+                 zmp_margin: float = DEFAULT_ZMP_MARGIN, horizon: float = DEFAULT_HORIZON,
                  blocks: Sequence[float] = DEFAULT_BLOCKS,
                  solver: QpSolver | Sequence[QpSolver] | None = None,
-                 time_budget: float | None = None, slack_weight: float = 1e4,
+                 time_budget: float | None = None, slack_weight: float = DEFAULT_SLACK_WEIGHT,
                  anti_windup: bool = True,
                  clock: Callable[[], float] = time.perf_counter) -> None:
         planes = tuple(planes)
@@ -934,10 +948,10 @@ class SupportMpc:
 
     @classmethod
     def one_plane(cls, design: LqDesign, support_interval: tuple[float, float],
-                  acceleration_limits: tuple[float, float], zmp_margin: float = 0.01,
+                  acceleration_limits: tuple[float, float], zmp_margin: float = DEFAULT_ZMP_MARGIN,
                   horizon: float = DEFAULT_HORIZON, blocks: Sequence[float] = DEFAULT_BLOCKS,
                   solver: QpSolver | None = None, time_budget: float | None = None,
-                  slack_weight: float = 1e4, anti_windup: bool = True,
+                  slack_weight: float = DEFAULT_SLACK_WEIGHT, anti_windup: bool = True,
                   robot: RobotParameters | None = None,
                   joint_bounds: Sequence[float] | None = None,
                   clock: Callable[[], float] = time.perf_counter) -> SupportMpc:

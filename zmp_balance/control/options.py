@@ -20,6 +20,7 @@ __all__ = [
     "MpcOptions",
     "OutputOptions",
     "PlaneConfig",
+    "Posture",
     "SupervisorOptions",
     "WrenchInput",
     "WrenchSensor",
@@ -123,6 +124,15 @@ class WrenchInput:
 
 
 @dataclass(frozen=True)
+class Posture:
+    """Robot joints in no group that are held at ``positions`` [rad] (knees, hip yaw, ...):
+    commanded there with the position interface."""
+
+    joint_names: tuple[str, ...]
+    positions: tuple[float, ...]
+
+
+@dataclass(frozen=True)
 class ControllerConfig:
     """Everything the controller node (and ``zmp_analysis design/simulate``) needs."""
 
@@ -138,6 +148,10 @@ class ControllerConfig:
     wrench: WrenchInput
     frame_id: str
     output: OutputOptions
+    support_polygon: tuple[tuple[float, float], ...] | None
+    """The support polygon [(x, y), ...] [m] in frame_id (two planes), or None: each plane's
+    support interval (the rectangle)."""
+    posture: Posture
 
     @property
     def sagittal(self) -> PlaneConfig:
@@ -151,5 +165,9 @@ class ControllerConfig:
 
     @property
     def joint_names(self) -> tuple[str, ...]:
-        """Every commanded robot joint, plane by plane: the command's order."""
-        return tuple(name for plane in self.planes for name in plane.joints.names)
+        """Every commanded robot joint, plane by plane, then the posture joints of a position
+        command: the command's order."""
+        names = tuple(name for plane in self.planes for name in plane.joints.names)
+        if self.output.interface == "position":
+            names += self.posture.joint_names
+        return names

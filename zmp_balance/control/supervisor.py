@@ -69,6 +69,7 @@ from zmp_balance.control.options import (
     SupervisorOptions,
     WrenchInput,
 )
+from zmp_balance.control.support import SupportPolygon
 from zmp_balance.control.wrench import FootWrench, NoContactError, combined_zmp
 
 __all__ = [
@@ -537,6 +538,8 @@ class Supervisor:
         for supervisor, plane in zip(self.planes, config.planes, strict=True):
             supervisor.configure(plane, config.supervisor)
         self._configure_wrench(config.wrench, config.supervisor.state_timeout)
+        self.polygon = None if config.support_polygon is None else SupportPolygon(
+            config.support_polygon, config.supervisor.reference_margin)
 
     def _configure_wrench(self, wrench: WrenchInput, timeout: float) -> None:
         sensors = wrench.sensors
@@ -571,10 +574,17 @@ class Supervisor:
         return rejected
 
     def on_reference(self, x: float, y: float) -> tuple[PlaneSupervisor, Rejection] | None:
-        """The ZMP reference (x, y) [m], each plane's coordinate clamped to its support."""
+        """The ZMP reference (x, y) [m], clamped to the support polygon less reference_margin
+        (with one), then each plane's coordinate to its support interval."""
         rejected = None
+        given = (x, y)
+        if self.polygon is not None and math.isfinite(x) and math.isfinite(y):
+            x, y = self.polygon.clamp(x, y)
         for supervisor in self.planes:
-            p = supervisor.sign * (x, y)[supervisor.plane.axis]
+            axis = supervisor.plane.axis
+            if (x, y)[axis] != given[axis]:
+                supervisor.counters.reference_clamped += 1
+            p = supervisor.sign * (x, y)[axis]
             rejection = supervisor.on_reference(p)
             if rejection is not None and rejected is None:
                 rejected = (supervisor, rejection)
