@@ -28,7 +28,7 @@ sys.path.insert(0, str(HERE.parents[1]))
 from zmp_balance.config import controller_config, plant_config  # noqa: E402
 from zmp_balance.config.schema import CONTROLLER, PLANT, defaults  # noqa: E402
 from zmp_balance.control.controller import BalanceController  # noqa: E402
-from zmp_balance.nodes.plant_simulator import make_engine  # noqa: E402
+from zmp_balance.plants.plant import make_plant  # noqa: E402
 
 try:
     from golden.golden_cases import CASES, STEP_TIME, Case
@@ -43,8 +43,8 @@ def run_case(case: Case, model_file: str = "") -> dict[str, np.ndarray]:
         params["mujoco.model_file"] = model_file
     config = controller_config({k: v for k, v in params.items() if k in defaults(CONTROLLER)})
     plant_cfg = plant_config({k: v for k, v in params.items() if k in defaults(PLANT)})
-    plant = make_engine(plant_cfg, 0.0)
-    planes = plant_cfg.lateral is not None
+    plant = make_plant(plant_cfg, 0.0)
+    planes = len(plant_cfg.planes) > 1
     controller = BalanceController(config, clock=lambda: 0.0)
     names = list(config.joint_names)
     dt = 1.0 / config.control_rate_hz
@@ -56,15 +56,8 @@ def run_case(case: Case, model_file: str = "") -> dict[str, np.ndarray]:
         t = k * dt
         plant.advance_to(t)
         s = plant.sample()
-        if planes:
-            lat = plant.lateral_sample
-            positions = [s.theta1, s.theta2, lat.theta1, lat.theta2]
-            velocities = [s.dtheta1, s.dtheta2, lat.dtheta1, lat.dtheta2]
-            zmp = (s.zmp, plant.zmp_y)
-        else:
-            positions = [s.theta1, s.theta2]
-            velocities = [s.dtheta1, s.dtheta2]
-            zmp = (s.zmp, 0.0)
+        positions, velocities = plant.joint_states(s)
+        zmp = s.zmp
         if config.zmp_source == "wrench":
             controller.on_wrench(0, plant_cfg.wrench_frame_id, s.force, s.torque, t)
         else:
@@ -75,19 +68,16 @@ def run_case(case: Case, model_file: str = "") -> dict[str, np.ndarray]:
             reference_sent = True
         command = controller.tick(t)
         if command is not None:
-            if planes:
-                plant.command_planes(tuple(command), t)
-            else:
-                plant.command(command[0], command[1], t)
+            plant.command(command, t)
         else:
             command = [np.nan] * len(names)
         if not pushed and t >= case.push_time - 1e-12:
             if case.hip_push:
-                plant.push_hip(case.hip_push)
+                plant.push_hip(0, case.hip_push)
             else:
-                plant.push(*case.joint_push)
+                plant.push_joints(0, case.joint_push)
             pushed = True
-        rows.append((t, *positions, *velocities, *zmp, *command))
+        rows.append((t, *positions, *velocities, zmp[0], zmp[1] if planes else 0.0, *command))
     return {"trace": np.array(rows, dtype=float), "joints": np.array(names)}
 
 

@@ -32,7 +32,7 @@ from zmp_balance.config.schema import (
 )
 from zmp_balance.control.design import LqWeights, parse_weight_matrix
 from zmp_balance.control.joints import JointGroup, PlaneJoints
-from zmp_balance.control.model import LATERAL, PLANE_AXES, SAGITTAL, RobotParameters
+from zmp_balance.control.model import PLANE_AXES, SAGITTAL, RobotParameters
 from zmp_balance.control.options import (
     ControllerConfig,
     MpcOptions,
@@ -51,8 +51,13 @@ from zmp_balance.errors import (
     non_negative,
     positive,
 )
-from zmp_balance.plants.options import MujocoOptions, PlantConfig
-from zmp_balance.plants.servo import ServoConfig
+from zmp_balance.plants.options import (
+    DriveOptions,
+    MujocoOptions,
+    NoiseOptions,
+    PlantConfig,
+    PlantPlane,
+)
 
 __all__ = ["controller_config", "plane_prefix", "plant_config", "setpoint_config"]
 
@@ -457,7 +462,10 @@ def mujoco_options(values: Mapping[str, Any]) -> MujocoOptions:
     return MujocoOptions(model_file=model_file, sole=sole,
                          torque_limits=limits("mujoco.torque_limits",
                                               values["mujoco.torque_limits"]),
-                         friction=positive("mujoco.friction", values["mujoco.friction"]))
+                         friction=positive("mujoco.friction", values["mujoco.friction"]),
+                         servo_kp=_gains("mujoco.servo_kp", values["mujoco.servo_kp"]),
+                         servo_kd=_gains("mujoco.servo_kd", values["mujoco.servo_kd"]),
+                         computed_torque=choice(values, "mujoco.computed_torque"))
 
 
 def _gains(name: str, value: Any) -> tuple[float, float]:
@@ -480,83 +488,71 @@ def _tipping(values: Mapping[str, Any]) -> bool:
     return tipping
 
 
-def _single_joints(values: Mapping[str, Any], plane: str) -> tuple[str, str]:
-    joints = plane_joints(values, plane)
-    if joints.sizes != (1, 1) or joints.signs != (1.0, 1.0) or joints.offsets != (0.0, 0.0):
-        raise ParameterError(plane_prefix(plane) + "joint_groups", list(joints.sizes),
-                             "the plant simulator drives one joint per model joint, sign +1, "
-                             "offset 0, so far")
-    return joints.names  # type: ignore[return-value]
-
-
-def _plant_plane(v: Mapping[str, Any], plane: str) -> PlantConfig:
+def _plant_plane(v: Mapping[str, Any], plane: str) -> PlantPlane:
     prefix = plane_prefix(plane)
     position = ranges(f"{prefix}joint_position_limits", v[f"{prefix}joint_position_limits"])
     initial = finite_vector(f"{prefix}initial_state", v[f"{prefix}initial_state"], 4)
     if not (position[0] <= initial[0] <= position[1] and position[2] <= initial[1] <= position[3]):
         raise ParameterError(f"{prefix}initial_state", v[f"{prefix}initial_state"],
                              "angles must lie within joint_position_limits")
-    bandwidth, zeta = servo_options(v)
-    period = non_negative("servo.interpolation_period", v["servo.interpolation_period"])
-    return PlantConfig(
+    return PlantPlane(
+        name=plane,
         robot=robot(v, plane),
-        joint_names=_single_joints(v, plane),
-        physics_rate_hz=rate(v, "physics_rate_hz"),
-        publish_rate_hz=rate(v, "publish_rate_hz"),
-        zmp_model=choice(v, "zmp_model"),
+        joints=plane_joints(v, plane),
         initial_state=tuple(float(x) for x in initial),  # type: ignore[arg-type]
         acceleration_limits=limits(f"{prefix}acceleration_limits",
                                    v[f"{prefix}acceleration_limits"]),
-        joint_position_limits=position,
-        command_timeout=positive("command_timeout", v["command_timeout"]),
+        position_limits=position,
         support_interval=plane_interval(v, plane),
-        frame_id=frame_name(v, "frame_id"),
-        noise_seed=count(v, "noise.seed") + (0 if plane == SAGITTAL else 1),
-        joint_position_std=non_negative("noise.joint_position_std",
-                                        v["noise.joint_position_std"]),
-        joint_velocity_std=non_negative("noise.joint_velocity_std",
-                                        v["noise.joint_velocity_std"]),
-        zmp_std=non_negative("noise.zmp_std", v["noise.zmp_std"]),
-        timeout_damping=non_negative("timeout_damping", v["timeout_damping"]),
         push_impulse=tuple(float(x) for x in finite_vector(  # type: ignore[arg-type]
             f"{prefix}push.impulse", v[f"{prefix}push.impulse"], 2)),
-        engine=choice(v, "engine"),
-        mujoco=mujoco_options(v),
-        wrench_frame_id=frame_name(v, "wrench_frame_id"),
-        tipping=_tipping(v),
-        command_interface=choice(v, "command_interface"),
-        servo=ServoConfig(choice(v, "command_interface"), bandwidth, zeta,
-                          choice(v, "servo.interpolation"), interpolation_period=period),
-        mujoco_servo_kp=_gains("mujoco.servo_kp", v["mujoco.servo_kp"]),
-        mujoco_servo_kd=_gains("mujoco.servo_kd", v["mujoco.servo_kd"]),
     )
 
 
 def plant_config(values: Mapping[str, Any]) -> PlantConfig:
     """The plant simulator's options from its parameters (module docstring)."""
-    from dataclasses import replace
-
     v = node_values(PLANT, values)
     names = planes(v)
-    config = _plant_plane(v, SAGITTAL)
-    if LATERAL not in names:
-        return config
-    if config.tipping or config.command_interface != "acceleration" or (
-            config.engine == "mujoco" and config.mujoco.model_file):
-        raise ParameterError("planes", list(names),
-                             "[sagittal, lateral] needs command_interface acceleration, "
-                             "engine point_mass without point_mass.tipping or engine "
-                             "mujoco without mujoco.model_file, so far (docs/planes.md)")
-    lateral = _plant_plane(v, LATERAL)
-    if config.engine == "mujoco":  # one 3-D robot: one set of bodies for both planes
+    plane_configs = tuple(_plant_plane(v, name) for name in names)
+    _distinct([plane.joints for plane in plane_configs])
+    engine = choice(v, "engine")
+    mujoco = mujoco_options(v)
+    if engine == "mujoco" and len(plane_configs) > 1 and not mujoco.model_file:
+        # The generated robot is one 3-D robot: one set of bodies for both planes.
+        sagittal, lateral = plane_configs
         for name in ("m1", "m2", "l1", "l2"):
-            if getattr(lateral.robot, name) != getattr(config.robot, name):
+            if getattr(lateral.robot, name) != getattr(sagittal.robot, name):
                 raise ParameterError(f"lateral.robot.{name}", getattr(lateral.robot, name),
                                      f"must equal robot.{name} "
-                                     f"({getattr(config.robot, name)!r}) with engine mujoco "
-                                     "(one robot, docs/mujoco.md)")
-    _distinct([PlaneJoints.single(*config.joint_names), PlaneJoints.single(*lateral.joint_names)])
-    return replace(config, planes=names, lateral=lateral)
+                                     f"({getattr(sagittal.robot, name)!r}) with engine mujoco "
+                                     "and the generated model (one robot, docs/mujoco.md)")
+    bandwidth, zeta = servo_options(v)
+    return PlantConfig(
+        planes=plane_configs,
+        physics_rate_hz=rate(v, "physics_rate_hz"),
+        publish_rate_hz=rate(v, "publish_rate_hz"),
+        zmp_model=choice(v, "zmp_model"),
+        command_timeout=positive("command_timeout", v["command_timeout"]),
+        timeout_damping=non_negative("timeout_damping", v["timeout_damping"]),
+        noise=NoiseOptions(
+            seed=count(v, "noise.seed"),
+            joint_position_std=non_negative("noise.joint_position_std",
+                                            v["noise.joint_position_std"]),
+            joint_velocity_std=non_negative("noise.joint_velocity_std",
+                                            v["noise.joint_velocity_std"]),
+            zmp_std=non_negative("noise.zmp_std", v["noise.zmp_std"])),
+        engine=engine,
+        tipping=_tipping(v),
+        mujoco=mujoco,
+        drive=DriveOptions(
+            interface=choice(v, "command_interface"), bandwidth_hz=bandwidth,
+            damping_ratio=zeta, interpolation=choice(v, "servo.interpolation"),
+            interpolation_period=non_negative("servo.interpolation_period",
+                                              v["servo.interpolation_period"]),
+            max_interpolation_time=float(SCHEMA_BY_NAME["servo.interpolation_period"].max_value)),
+        frame_id=frame_name(v, "frame_id"),
+        wrench_frame_id=frame_name(v, "wrench_frame_id"),
+    )
 
 
 # --------------------------------------------------------------------------------------------

@@ -388,6 +388,13 @@ SCHEMA: tuple[ParamSpec, ...] = (
           min_value=0.0),
     _spec("mujoco.friction", 1.0, "Sole-floor friction coefficient for engine 'mujoco'",
           (PLANT,), min_value=0.0),
+    _spec("mujoco.computed_torque", "auto",
+          "Engine 'mujoco', command_interface acceleration: how the commanded accelerations "
+          "become hinge torques: 'foot_fixed' (inverse dynamics with the foot held, inexact "
+          "once it rocks), 'contacts' (solved through the contacts: the hinges accelerate as "
+          "commanded), 'auto' (foot_fixed with one plane, contacts with two: the narrow "
+          "foot's roll mode is unstable under the foot-fixed torque; docs/mujoco.md)",
+          (PLANT,), choices=("auto", "foot_fixed", "contacts")),
     # Plant simulator outputs of both engines (docs/plant_simulator.md).
     _spec("wrench_frame_id", "foot_ft",
           "Frame of foot/wrench: the foot F/T sensor at the ankle on the sole plane (x forward "

@@ -101,6 +101,20 @@ class PlaneJoints:
                 out.append(offset + sign * value if position else sign * value)
         return out
 
+    def model_values(self, values: Sequence[float], position: bool) -> tuple[float, float]:
+        """[v1, v2] of the model joints from their robot joints' values in :attr:`names`
+        order (the inverse of :meth:`fan_out`: each group's mean of s (v − q0) for a
+        position, of s v otherwise)."""
+        out = []
+        k = 0
+        for group in self.groups:
+            total = 0.0
+            for sign, offset in zip(group.signs, group.offsets, strict=True):
+                total += sign * (values[k] - offset) if position else sign * values[k]
+                k += 1
+            out.append(total / len(group.names))
+        return out[0], out[1]
+
     def model_angles(self, positions: Sequence[float]) -> tuple[float, float]:
         """[θ1, θ2] of robot joint angles in :attr:`names` order (the mean per group)."""
         out = []

@@ -51,15 +51,24 @@ silently, or a non-finite state) raises :class:`PlantDivergedError`; no NaN reac
 from __future__ import annotations
 
 import math
-import random
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import mujoco
 import numpy as np
 
 from zmp_balance.errors import ParameterError
-from zmp_balance.plants.base import FootState, PlantDivergedError, PlantEngine, PlantSample
+from zmp_balance.plants.base import (
+    FOOT_POSE,
+    HIP_PUSH,
+    FootState,
+    Measurement,
+    Physics,
+    PlantDivergedError,
+)
+from zmp_balance.plants.drives import Drive, ServoDrive
 from zmp_balance.plants.options import PlantConfig
 
 __all__ = [
@@ -72,7 +81,8 @@ __all__ = [
     "FOOT_MASS",
     "FT_SITE",
     "SPHERE_RADII",
-    "MujocoPlant",
+    "MujocoPhysics",
+    "mujoco_physics",
     "robot_mjcf",
 ]
 
@@ -112,6 +122,13 @@ SOLREF = " ".join(repr(x) for x in CONTACT_SOLREF)
 SOLIMP = " ".join(repr(x) for x in CONTACT_SOLIMP)
 SETTLE_TIME = 0.3
 """Seconds the constructor lets the foot settle into the soft floor, joints held."""
+SETTLE_DAMPING = 40.0
+"""Velocity damping [1/s] while the foot settles under the contacts' computed torque: the
+robot's rocking on the contact decays at 20 /s."""
+SETTLE_TIME_CONTACTS = 0.5
+"""Seconds the foot settles under the contacts' computed torque (10 time constants of the
+damped rocking)."""
+_VEL = int(mujoco.mjtStage.mjSTAGE_VEL)
 
 _BADQPOS = int(mujoco.mjtWarning.mjWARN_BADQPOS)
 _BADQVEL = int(mujoco.mjtWarning.mjWARN_BADQVEL)
@@ -134,33 +151,34 @@ def _f(x: float) -> str:
     return repr(float(x))
 
 
-def robot_mjcf(config: PlantConfig, *, mass_distribution: str = "spheres",
-               lateral: PlantConfig | None = None) -> str:
+def robot_mjcf(config: PlantConfig, *, mass_distribution: str = "spheres") -> str:
     """The generated MJCF of ``config`` (see the module doc): ``mass_distribution`` is
     "spheres" (m1, m2 at the link tips as solid spheres) or "rods" (each spread uniformly
-    along its link). ``lateral`` (planes [sagittal, lateral], plants/mujoco_planes.py): a
-    roll hinge about +x (``lateral.joint_names``, its limits, the pitch hinge's armature) is
-    listed before each pitch hinge, every hinge has the rotor inertia :data:`ARMATURE_PLANES`,
-    and the sole spans ``lateral.support_interval`` in y
+    along its link). With planes [sagittal, lateral] a roll hinge about +x (the lateral
+    plane's joints, its limits) is listed before each pitch hinge, every hinge has the rotor
+    inertia :data:`ARMATURE_PLANES`, and the sole spans the lateral support interval in y
     (stored as the mirrored p = −y interval) instead of ±FOOT_HALF_WIDTH."""
     if mass_distribution not in ("spheres", "rods"):
         raise ValueError(f"mass_distribution = {mass_distribution!r}: must be spheres or rods")
-    r = config.robot
-    low, high = config.support_interval
+    sagittal = config.sagittal
+    r = sagittal.robot
+    low, high = sagittal.support_interval
     friction = config.mujoco.friction
-    lo1, hi1, lo2, hi2 = config.joint_position_limits
-    ankle, waist = config.joint_names
+    lo1, hi1, lo2, hi2 = sagittal.position_limits
+    ankle, waist = sagittal.joints.names
     half, fy = FOOT_HALF_WIDTH, 0.0
     roll1 = roll2 = ""
     armature = ARMATURE
-    if lateral is not None:
+    if len(config.planes) > 1:
+        lateral = config.planes[1]
         armature = ARMATURE_PLANES
         y_low, y_high = -lateral.support_interval[1], -lateral.support_interval[0]
         half, fy = 0.5 * (y_high - y_low), 0.5 * (y_low + y_high)
-        rlo1, rhi1, rlo2, rhi2 = lateral.joint_position_limits
-        roll1 = (f'<joint name="{lateral.joint_names[0]}" type="hinge" axis="1 0 0" '
+        rlo1, rhi1, rlo2, rhi2 = lateral.position_limits
+        roll_ankle, roll_waist = lateral.joints.names
+        roll1 = (f'<joint name="{roll_ankle}" type="hinge" axis="1 0 0" '
                  f'range="{_f(rlo1)} {_f(rhi1)}" armature="{_f(armature[0])}"/>\n        ')
-        roll2 = (f'<joint name="{lateral.joint_names[1]}" type="hinge" axis="1 0 0" '
+        roll2 = (f'<joint name="{roll_waist}" type="hinge" axis="1 0 0" '
                  f'range="{_f(rlo2)} {_f(rhi2)}" armature="{_f(armature[1])}"/>\n          ')
     fx, fz = 0.5 * (low + high), 0.5 * FOOT_HEIGHT
     flen = high - low
@@ -230,10 +248,9 @@ def robot_mjcf(config: PlantConfig, *, mass_distribution: str = "spheres",
 
 @dataclass(frozen=True)
 class _Indices:
-    ankle_q: int
-    waist_q: int
-    ankle_v: int
-    waist_v: int
+    hinges: tuple[tuple[tuple[int, int, float, float], ...], ...]
+    """Per model joint (plane by plane, θ1 then θ2): its hinges' (qpos address, dof address,
+    sign, offset), θ = sign (q − offset) for each."""
     foot_body: int
     foot_q: int
     foot_v: int
@@ -247,6 +264,17 @@ class _Indices:
     """sensordata address of each sole geom's net contact wrench with the floor."""
     floor_found: int
     """sensordata address of the number of contacts of the floor with any geom."""
+    waist_body: int
+    """The body the sagittal waist hinge moves (the hip, where a hip push acts)."""
+
+    @property
+    def dofs(self) -> tuple[int, ...]:
+        """Every driven hinge's dof, model joint by model joint."""
+        return tuple(dof for joint in self.hinges for _, dof, _, _ in joint)
+
+    @property
+    def qpos(self) -> tuple[int, ...]:
+        return tuple(q for joint in self.hinges for q, _, _, _ in joint)
 
 
 def _error(name: str, value: object, rule: str) -> ParameterError:
@@ -283,26 +311,27 @@ def _prepare(config: PlantConfig, mjcf: str | None = None) -> tuple[mujoco.MjMod
     apply the options (timestep, gravity, friction, armature) and find the indices."""
     options = config.mujoco
     spec = _build_spec(config, mjcf)
-    ankle_name, waist_name = config.joint_names
     joints = {j.name: j for j in spec.joints}
-    for index, name in enumerate((ankle_name, waist_name)):
-        joint = joints.get(name)
-        if joint is None:
-            raise _error("joint_names", list(config.joint_names),
-                         f"the model has no joint '{name}'")
-        if joint.type != mujoco.mjtJoint.mjJNT_HINGE:
-            raise _error("joint_names", list(config.joint_names),
-                         f"joint '{name}' must be a hinge")
-        if joint.armature == 0.0:  # a drive always has rotor inertia (URDF cannot say it)
-            joint.armature = ARMATURE[index]
+    for plane in config.planes:
+        key = ("" if plane.name == "sagittal" else "lateral.") + "joint_names"
+        for name in plane.joints.names:
+            joint = joints.get(name)
+            if joint is None:
+                raise _error(key, list(plane.joints.names), f"the model has no joint '{name}'")
+            if joint.type != mujoco.mjtJoint.mjJNT_HINGE:
+                raise _error(key, list(plane.joints.names), f"joint '{name}' must be a hinge")
+        for index, name in enumerate(plane.joints.names):
+            if joints[name].armature == 0.0:  # a drive always has rotor inertia (URDF can't say)
+                joints[name].armature = ARMATURE[min(index, 1)]
+    ankle_name, waist_name = config.sagittal.joints.names
     ankle_body = joints[ankle_name].parent
     if joints[waist_name].parent.parent != ankle_body:
-        raise _error("joint_names", list(config.joint_names),
+        raise _error("joint_names", list(config.sagittal.joints.names),
                      f"joint '{waist_name}' (waist) must move a child of the body that joint "
                      f"'{ankle_name}' (ankle) moves")
     foot = ankle_body.parent
     if foot is None or foot.name == "world" or foot == spec.worldbody:
-        raise _error("joint_names", list(config.joint_names),
+        raise _error("joint_names", list(config.sagittal.joints.names),
                      f"joint '{ankle_name}' must connect a foot body to the lower link")
     foot_joints = [j for j in spec.joints if j.parent == foot]
     if not foot_joints:
@@ -345,7 +374,7 @@ def _prepare(config: PlantConfig, mjcf: str | None = None) -> tuple[mujoco.MjMod
     # The engine drives the joints itself; a file's own actuators (position servos...) would
     # fight the computed torque.
     spec.option.disableflags |= mujoco.mjtDisableBit.mjDSBL_ACTUATION
-    spec.option.gravity = [0.0, 0.0, -config.robot.g]
+    spec.option.gravity = [0.0, 0.0, -config.sagittal.robot.g]
     # Mid-phase collision culling and constraint islands only pay off with many bodies; here
     # they cost ~2 µs a step and never change the result.
     spec.option.disableflags |= mujoco.mjtDisableBit.mjDSBL_MIDPHASE | \
@@ -393,9 +422,17 @@ def _prepare(config: PlantConfig, mjcf: str | None = None) -> tuple[mujoco.MjMod
     if any(int(model.geom_bodyid[g]) not in foot_bodies for g in sole_ids):
         raise _error("mujoco.sole", options.sole,
                      f"must be on the foot (body '{foot_name}', the ankle joint's parent)")
+    hinges = []
+    for plane in config.planes:
+        for group in plane.joints.groups:
+            members = []
+            for name, sign, offset in zip(group.names, group.signs, group.offsets, strict=True):
+                j = name2id(model, obj.mjOBJ_JOINT, name)
+                members.append((int(model.jnt_qposadr[j]), int(model.jnt_dofadr[j]), sign,
+                                offset))
+            hinges.append(tuple(members))
     indices = _Indices(
-        ankle_q=int(model.jnt_qposadr[ja]), waist_q=int(model.jnt_qposadr[jw]),
-        ankle_v=int(model.jnt_dofadr[ja]), waist_v=int(model.jnt_dofadr[jw]),
+        hinges=tuple(hinges),
         foot_body=foot_id, foot_q=int(model.jnt_qposadr[free]),
         foot_v=int(model.jnt_dofadr[free]),
         floor_geom=name2id(model, obj.mjOBJ_GEOM, floor_name),
@@ -406,7 +443,8 @@ def _prepare(config: PlantConfig, mjcf: str | None = None) -> tuple[mujoco.MjMod
                                                     f"{SENSOR_PREFIX}sole{k}")])
                        for k in range(len(sole_names))),
         floor_found=int(model.sensor_adr[name2id(model, obj.mjOBJ_SENSOR,
-                                                 f"{SENSOR_PREFIX}floor")]))
+                                                 f"{SENSOR_PREFIX}floor")]),
+        waist_body=int(model.jnt_bodyid[jw]))
     return model, indices
 
 
@@ -420,66 +458,72 @@ def _site_to_foot(s: list[float], r: list[float], x: float, y: float, z: float
             r[2] * wx + r[5] * wy + r[8] * wz)
 
 
-def _mass_address(model: mujoco.MjModel, row: int, column: int) -> int:
-    """Where M[row, column] (row ≥ column) is in mjData.M, MuJoCo's sparse lower triangle."""
+def _mass_address(model: mujoco.MjModel, row: int, column: int) -> int | None:
+    """Where M[row, column] is in mjData.M, MuJoCo's sparse lower triangle; None when it is
+    structurally zero (neither dof is an ancestor of the other)."""
+    if row < column:
+        row, column = column, row
     start = int(model.M_rowadr[row])
     for k in range(start, start + int(model.M_rownnz[row])):
         if int(model.M_colind[k]) == column:
             return k
-    # M[row, column] is structurally zero only if neither dof is an ancestor of the other;
-    # _prepare makes the ankle the waist's ancestor.
-    raise ValueError(f"no entry M[{row}, {column}] in the model's sparse mass matrix")
+    return None
 
 
-def _with_noise(gauss, cfg: PlantConfig, theta1: float, theta2: float, dtheta1: float,
-                dtheta2: float, zmp: float) -> tuple[float, float, float, float, float]:
-    """The sample with ``cfg``'s sensor noise added, drawn in this order (a seeded run
-    repeats): both angles, both rates, the ZMP; a zero std draws nothing."""
-    sp, sv, sz = cfg.joint_position_std, cfg.joint_velocity_std, cfg.zmp_std
-    theta1 += gauss(0.0, sp) if sp else 0.0
-    theta2 += gauss(0.0, sp) if sp else 0.0
-    dtheta1 += gauss(0.0, sv) if sv else 0.0
-    dtheta2 += gauss(0.0, sv) if sv else 0.0
-    return theta1, theta2, dtheta1, dtheta2, zmp + (gauss(0.0, sz) if sz else 0.0)
+def _clip(value: float, limit: float) -> float:
+    return limit if value > limit else (-limit if value < -limit else value)
 
 
-class MujocoPlant(PlantEngine):
-    """The two-link robot as rigid bodies in MuJoCo, its foot free on the floor."""
+class MujocoPhysics(Physics):
+    """The robot as rigid bodies in MuJoCo, its foot free on the floor (module docstring).
 
-    def __init__(self, config: PlantConfig, start_time: float = 0.0, *,
-                 mjcf: str | None = None) -> None:
-        """``mjcf``: MJCF text to use instead of ``mujoco.model_file`` or the generated model
-        (e.g. ``robot_mjcf(other_config, mass_distribution="rods")`` for robustness studies)."""
-        super().__init__(config, start_time)
+    One engine for one or two planes, a generated model or a file (``mjcf``: MJCF text to use
+    instead of both, e.g. ``robot_mjcf(other, mass_distribution="rods")`` for robustness
+    studies). The drive is attached once the robot has settled (:meth:`attach`): its
+    setpoints start from the settled joints and a servo's gains need the hinges' inertia.
+    """
+
+    capabilities = frozenset({HIP_PUSH, FOOT_POSE})
+
+    def __init__(self, config: PlantConfig, mjcf: str | None = None) -> None:
+        self.config = config
         self.model, self._ix = _prepare(config, mjcf)
         self.data = mujoco.MjData(self.model)
-        self._rng = random.Random(config.noise_seed)
-        self._command_timeout = config.command_timeout
-        self._noisy = bool(config.joint_position_std or config.joint_velocity_std
-                           or config.zmp_std)
         ix = self._ix
         m, d = self.model, self.data
-        self._tau_limits = config.mujoco.torque_limits
+        self.h = m.opt.timestep
+        choice = config.mujoco.computed_torque
+        self.computed_torque = choice if choice != "auto" else (
+            "foot_fixed" if len(config.planes) == 1 else "contacts")
+        limits = config.mujoco.torque_limits
+        self._tau_limits = tuple(limits[j % 2] for j in range(len(ix.hinges)))
+        """|τ| limit [N·m] per model joint: the ankle's for every θ1, the waist's for θ2."""
         self._push = np.zeros(m.nv)
-        self._push_force = 0.0
+        self._push_force = [0.0, 0.0]
         self._pushed = False
-        self.tau = (0.0, 0.0)
-        """Hinge torques [N·m] applied in the last step."""
+        self.tau: tuple[float, ...] = (0.0,) * len(ix.dofs)
+        """Hinge torques [N·m] applied in the last step, per driven hinge."""
         self.fallen = False
         self.fall_reason = ""
         self._cos_fall = math.cos(FALL_TILT)
         # Views of mjData's fixed-size arrays, taken once: every ``d.qpos``-style attribute
         # read builds a new numpy wrapper in the bindings, and those reads (~20 a step) cost
         # more than the physics of this small model in the node, where the caches are cold.
-        # The views alias mjData's buffer (which never moves), so writes through
-        # ``plant.data`` show in them.
+        # The views alias mjData's buffer (which never moves), so writes through ``data``
+        # show in them.
         self._qpos, self._qvel, self._qacc_d = d.qpos, d.qvel, d.qacc
         self._bias, self._passive, self._applied = d.qfrc_bias, d.qfrc_passive, d.qfrc_applied
         self._mass = d.M
-        self._hinge_block = (_mass_address(m, ix.ankle_v, ix.ankle_v),
-                             _mass_address(m, ix.waist_v, ix.ankle_v),
-                             _mass_address(m, ix.waist_v, ix.waist_v))
-        self._hinges = (ix.ankle_q, ix.waist_q, ix.ankle_v, ix.waist_v)
+        dofs = ix.dofs
+        self._dofs = dofs
+        self._dof_list = list(dofs)
+        self._mass_block = tuple(tuple(_mass_address(m, r, c) for c in dofs) for r in dofs)
+        # Each driven hinge: (its model joint, sign); single hinges, sign 1, offset 0 read as is.
+        self._hinge_joint = tuple((j, sign) for j, joint in enumerate(ix.hinges)
+                                  for _, _, sign, _ in joint)
+        self._single = all(len(joint) == 1 and joint[0][2] == 1.0 and joint[0][3] == 0.0
+                           for joint in ix.hinges)
+        self._full = np.zeros((m.nv, m.nv))
         self._warnings = d.warning.number
         self._foot_xmat, self._foot_xpos = d.xmat[ix.foot_body], d.xpos[ix.foot_body]
         self._site_xmat = d.site_xmat[ix.site]
@@ -488,17 +532,22 @@ class MujocoPlant(PlantEngine):
         self._subtree_com = d.subtree_com[0]
         self._limb_geoms = frozenset(g for g in range(m.ngeom) if m.geom_bodyid[g] != 0
                                      and m.geom_bodyid[g] not in ix.foot_bodies)
-        theta1, theta2, dtheta1, dtheta2 = config.initial_state
-        d.qpos[ix.ankle_q], d.qpos[ix.waist_q] = theta1, theta2
+        self._drive = None  # the servo's law, once attached; computed torque until then
+        self._supports = tuple(plane.support_interval for plane in config.planes)
+        initial = [q for plane in config.planes for q in plane.initial_state[:2]]
+        rates = [w for plane in config.planes for w in plane.initial_state[2:]]
+        for joint, q in zip(ix.hinges, initial, strict=True):
+            for qadr, _, sign, offset in joint:
+                d.qpos[qadr] = offset + sign * q
         mujoco.mj_forward(m, d)
         self._settle()
-        d.qvel[ix.ankle_v], d.qvel[ix.waist_v] = dtheta1, dtheta2
+        for joint, w in zip(ix.hinges, rates, strict=True):
+            for _, dof, sign, _ in joint:
+                d.qvel[dof] = sign * w
         self.origin = np.array(d.xpos[ix.foot_body][:2])
         """Where the sole origin (foot body frame) stood on the floor after settling."""
         self._origin_x, self._origin_y = (float(v) for v in self.origin)
-        self.force_state = (theta1, theta2, dtheta1, dtheta2)
-        """[θ1, θ2, θ̇1, θ̇2] at which the last contact forces and sensors were computed."""
-        self._cop = self._com_x() - self._origin_x  # until the sole reports a CoP
+        self._cop = (self._com_x() - self._origin_x, 0.0)  # until the sole reports a CoP
         self._normal = 0.0
         self._fresh = False
         self._measure()
@@ -508,108 +557,138 @@ class MujocoPlant(PlantEngine):
 
     def _settle(self) -> None:
         """Let the foot sink into the soft floor with the joints held, so the run starts from
-        contact equilibrium instead of a drop."""
+        contact equilibrium instead of a drop. With the contacts' computed torque (the robot
+        held rigid rocks on the soft contact, barely damped by it) every velocity is damped
+        at :data:`SETTLE_DAMPING` over :data:`SETTLE_TIME_CONTACTS`."""
         m, d, ix = self.model, self.data, self._ix
-        q1, q2 = float(d.qpos[ix.ankle_q]), float(d.qpos[ix.waist_q])
-        for _ in range(round(SETTLE_TIME / m.opt.timestep)):
-            self._physics(0.0, 0.0)
+        qpos = list(self._ix.qpos)
+        held = [float(d.qpos[q]) for q in qpos]
+        contacts = self.computed_torque == "contacts"
+        zero = [0.0] * len(ix.hinges)
+        decay = math.exp(-SETTLE_DAMPING * m.opt.timestep)
+        settle = SETTLE_TIME_CONTACTS if contacts else SETTLE_TIME
+        for _ in range(round(settle / m.opt.timestep)):
+            self._computed_torque_step(zero)
             if d.warning.number[list(_DIVERGENCE_WARNINGS)].any():
                 raise PlantDivergedError("mujoco diverged while the foot settled on the floor "
                                          "at start (check the model's masses and contacts)")
             self._check_fall()
             if self.fallen:  # e.g. a limb in the floor: report it, do not fix it up
                 return
-            d.qpos[ix.ankle_q], d.qpos[ix.waist_q] = q1, q2
-            d.qvel[ix.ankle_v] = d.qvel[ix.waist_v] = 0.0
-        d.qvel[ix.foot_v:ix.foot_v + 6] = 0.0
+            d.qpos[qpos] = held
+            if contacts:
+                d.qvel[:] *= decay
+            d.qvel[self._dof_list] = 0.0
+        if not contacts:
+            d.qvel[ix.foot_v:ix.foot_v + 6] = 0.0
         d.time = 0.0
         mujoco.mj_forward(m, d)
 
+    def attach(self, drive: Drive) -> None:
+        """Take ``drive``: a servo's gains from its bandwidth and each hinge's inertia (the
+        diagonal of the mass matrix now, the rotor's armature included), or
+        ``mujoco.servo_kp``/``servo_kd`` where given: k_p = I ω², k_d = 2ζωI (position),
+        k_d = I ω (velocity). The damping term −k_d θ̇ is integrated implicitly (it goes into
+        MuJoCo's joint damping with the ``discrete`` integrator, which solves the contacts and
+        the implicit velocity update together in the metric M + h D); the stiffness stays
+        explicit, so a position drive with h k_p > k_d is refused (docs/command_interfaces.md).
+        """
+        if not isinstance(drive, ServoDrive):
+            return
+        m, d = self.model, self.data
+        full = np.zeros((m.nv, m.nv))
+        mujoco.mj_fullM(m, d, full)
+        options = self.config.mujoco
+        kp, kd = [], []
+        for (j, _), dof in zip(self._hinge_joint, self._dofs, strict=True):
+            inertia = float(full[dof, dof])
+            omega, zeta = drive.omega[j], drive.zeta
+            if drive.interface == "position":
+                kp.append(options.servo_kp[j % 2] or inertia * omega * omega)
+                kd.append(options.servo_kd[j % 2] or 2.0 * zeta * omega * inertia)
+            else:
+                kp.append(0.0)
+                kd.append(options.servo_kd[j % 2] or inertia * omega)
+        self.inertia = tuple(float(full[dof, dof]) for dof in self._dofs)
+        """Hinge inertias [kg·m²] at the start (diagonal of the mass matrix)."""
+        self.kp, self.kd = tuple(kp), tuple(kd)
+        if drive.interface == "position":
+            self._check_stiffness(drive)
+        self._dof_damping = m.dof_damping
+        self._own_damping = tuple(float(m.dof_damping[dof]) for dof in self._dofs)
+        m.opt.integrator = mujoco.mjtIntegrator.mjINT_DISCRETE
+        damper_off = int(mujoco.mjtDisableBit.mjDSBL_DAMPER)
+        if m.opt.disableflags & damper_off:  # a file that switched joint damping off
+            m.dof_damping[:] = 0.0
+            m.opt.disableflags &= ~damper_off
+        self._drive = drive
+
+    def _check_stiffness(self, drive: ServoDrive) -> None:
+        """A position drive's k_p is explicit: refuse h k_p > k_d (see :meth:`attach`)."""
+        h = self.h
+        options = self.config.mujoco
+        for i, (j, _) in enumerate(self._hinge_joint):
+            if h * self.kp[i] <= self.kd[i] * (1.0 + 1e-12):
+                continue
+            if options.servo_kp[j % 2] or options.servo_kd[j % 2]:
+                raise ParameterError(
+                    "mujoco.servo_kp", list(options.servo_kp),
+                    f"a position drive on engine mujoco needs k_p <= k_d physics_rate_hz "
+                    f"(joint {j % 2}: k_p {self.kp[i]:.6g} N*m/rad, k_d {self.kd[i]:.6g} "
+                    f"N*m*s/rad at {1.0 / h:g} Hz): the stiffness is integrated explicitly")
+            zeta = drive.zeta
+            raise ParameterError(
+                "servo.bandwidth_hz", list(self.config.drive.bandwidth_hz),
+                f"a position drive on engine mujoco needs 2 pi bandwidth_hz <= 2 damping_ratio "
+                f"physics_rate_hz (<= {zeta / (math.pi * h):.4g} Hz at damping_ratio {zeta:g} "
+                f"and {1.0 / h:g} Hz): the stiffness is integrated explicitly")
+
     # -- inputs --------------------------------------------------------------------------
 
-    def push(self, delta_dtheta1: float, delta_dtheta2: float) -> bool:
-        """Velocity impulse [rad/s] on the hinges (as the point-mass engine's push); False if
-        not finite or the robot has fallen."""
-        if not (math.isfinite(delta_dtheta1) and math.isfinite(delta_dtheta2)) or self.fallen:
+    def push_joints(self, plane: int, deltas: tuple[float, float]) -> bool:
+        """Velocity impulse [rad/s] on a plane's hinges (as the point-mass engine's push);
+        False if not finite or the robot has fallen."""
+        if not all(math.isfinite(x) for x in deltas) or self.fallen:
             return False
-        ix = self._ix
-        self.data.qvel[ix.ankle_v] += delta_dtheta1
-        self.data.qvel[ix.waist_v] += delta_dtheta2
-        self.pushes += 1
+        for joint, delta in zip(self._ix.hinges[2 * plane:2 * plane + 2], deltas, strict=True):
+            for _, dof, sign, _ in joint:
+                self.data.qvel[dof] += sign * delta
         return True
 
-    def push_hip(self, impulse_x: float) -> bool:
-        """Horizontal impulse [N·s] (+x forward) at the hip (the waist axis, m1): applied as a
-        force impulse_x / h during the next physics step, so the contacts react to it.
-        False if not finite or fallen."""
-        if not math.isfinite(impulse_x) or self.fallen:
+    def push_hip(self, axis: int, impulse: float) -> bool:
+        """Horizontal impulse [N·s] along x (``axis`` 0, forward) or y (1, left) at the hip
+        (the sagittal waist axis): applied as a force impulse / h during the next physics
+        step, so the contacts react to it. False if not finite or fallen."""
+        if not math.isfinite(impulse) or self.fallen:
             return False
-        self._push_force += impulse_x / self.h
-        self.pushes += 1
+        self._push_force[axis] += impulse / self.h
         return True
 
     # -- time ----------------------------------------------------------------------------
 
-    def _physics(self, a1: float, a2: float) -> None:
-        """One mj_step with computed torques for hinge accelerations (a1, a2)."""
-        m, d, ix = self.model, self.data, self._ix
-        mujoco.mj_step1(m, d)
-        av, wv = ix.ankle_v, ix.waist_v
-        t1, t2 = self._limited_torques(a1, a2)
-        applied = self._applied
-        if self._pushed:  # last step's push force is still in there
-            applied[:] = 0.0
-            self._pushed = False
-        applied[av], applied[wv] = t1, t2
-        if self._push_force:
-            self._push[:] = 0.0
-            waist_joint = m.dof_jntid[wv]
-            mujoco.mj_applyFT(m, d, np.array([self._push_force, 0.0, 0.0]), np.zeros(3),
-                              np.array(d.xanchor[waist_joint]), int(m.jnt_bodyid[waist_joint]),
-                              self._push)
-            applied += self._push
-            self._push_force = 0.0
-            self._pushed = True
-        self.tau = (t1, t2)
-        mujoco.mj_step2(m, d)
-
-    def _limited_torques(self, a1: float, a2: float) -> tuple[float, float]:
-        """The generalised forces to apply on the hinges this step: :meth:`_hinge_torques`
-        clipped to ``mujoco.torque_limits`` (after mj_step1)."""
-        t1, t2 = self._hinge_torques(a1, a2)
-        lim1, lim2 = self._tau_limits
-        t1 = lim1 if t1 > lim1 else (-lim1 if t1 < -lim1 else t1)
-        t2 = lim2 if t2 > lim2 else (-lim2 if t2 < -lim2 else t2)
-        return t1, t2
-
-    def _hinge_torques(self, a1: float, a2: float) -> tuple[float, float]:
-        """τ = [M q̈_des + c − passive]_hinges with the foot's acceleration zero (computed
-        torque: the hinge rows of mj_inverse), before the torque limits; after mj_step1.
-        Plain floats: numpy's per-element access costs more than the physics of this small
-        model. (:class:`~zmp_balance.plants.mujoco_servo.MujocoServoPlant`: the drives' law.)"""
-        # The hinges' 2x2 block of M (in mjData's sparse lower triangle, addresses taken once).
-        av, wv = self._ix.ankle_v, self._ix.waist_v
-        mass, bias, passive = self._mass, self._bias, self._passive  # passive: a file's damping
-        aa, wa, ww = self._hinge_block
-        maw = mass.item(wa)
-        return (mass.item(aa) * a1 + maw * a2 + bias.item(av) - passive.item(av),
-                maw * a1 + mass.item(ww) * a2 + bias.item(wv) - passive.item(wv))
-
-    def step(self) -> None:
-        """One physics step of length h; raises PlantDivergedError if MuJoCo blew up. After a
-        fall only the time advances."""
-        self.time += self.h
-        self.steps += 1
-        if self.fallen:
-            return
-        aq, wq, av, wv = self._hinges
+    def _state(self) -> tuple[list[float], list[float]]:
+        """The model joints' angles [rad] and rates [rad/s] now."""
         qpos, qvel = self._qpos, self._qvel
-        before = (qpos.item(aq), qpos.item(wq), qvel.item(av), qvel.item(wv))
-        if self.time - self._last_command > self._command_timeout:  # timed_out(), in line
-            a1, a2 = self.acceleration(before[2], before[3])
+        if self._single:
+            return ([qpos.item(joint[0][0]) for joint in self._ix.hinges],
+                    [qvel.item(joint[0][1]) for joint in self._ix.hinges])
+        positions, velocities = [], []
+        for joint in self._ix.hinges:
+            positions.append(sum(sign * (qpos.item(q) - offset)
+                                 for q, _, sign, offset in joint) / len(joint))
+            velocities.append(sum(sign * qvel.item(v) for _, v, sign, _ in joint) / len(joint))
+        return positions, velocities
+
+    def step(self, t: float, h: float, drive: Drive) -> None:
+        """One physics step from ``t`` (the drive is asked at t + h, the step's end, as this
+        engine always has); raises PlantDivergedError if MuJoCo blew up."""
+        after = t + h
+        positions, velocities = self._state()
+        if self._drive is not None:
+            self._servo_step(after)
         else:
-            a1, a2 = self._u1, self._u2
-        self._physics(a1, a2)
+            self._computed_torque_step([drive.acceleration(j, after, q, w) for j, (q, w) in
+                                        enumerate(zip(positions, velocities, strict=True))])
         # MuJoCo checks every qpos/qvel/qacc itself: on a NaN or |x| > 1e10 it warns and
         # resets the state silently. A warning here is a blow-up, never a reset to go on from.
         counts = self._warnings.tolist()
@@ -617,21 +696,163 @@ class MujocoPlant(PlantEngine):
             names = [mujoco.mjtWarning(w).name for w in _DIVERGENCE_WARNINGS if counts[w]]
             self._warnings[:] = 0
             raise PlantDivergedError(
-                f"mujoco diverged at t = {self.time:.4f} s: {', '.join(names)} (the state went "
+                f"mujoco diverged at t = {after:.4f} s: {', '.join(names)} (the state went "
                 f"non-finite or huge; try a higher physics_rate_hz or lower torque limits)")
         # One sum is finite only if every term is.
-        if not math.isfinite(qpos.item(aq) + qpos.item(wq) + qvel.item(av) + qvel.item(wv)):
-            raise PlantDivergedError(f"mujoco diverged at t = {self.time:.4f} s: "
+        qpos, qvel = self._qpos, self._qvel
+        if not math.isfinite(sum(qpos.item(q) for q in self._ix.qpos)
+                             + sum(qvel.item(v) for v in self._dofs)):
+            raise PlantDivergedError(f"mujoco diverged at t = {after:.4f} s: "
                                      f"non-finite joint state")
-        self.force_state = before
         self._fresh = False
         self._check_fall()
 
-    @property
-    def a(self) -> tuple[float, float]:
-        """Hinge accelerations [rad/s²] of the last step (MuJoCo's, not the command)."""
-        av, wv = self._ix.ankle_v, self._ix.waist_v
-        return self._qacc_d.item(av), self._qacc_d.item(wv)
+    def _hinge_accelerations(self, accelerations: Sequence[float]) -> list[float]:
+        """Each driven hinge's q̈ for the model joints' θ̈ (s θ̈ per hinge of a group)."""
+        if self._single:
+            return list(accelerations)
+        return [sign * accelerations[j] for j, sign in self._hinge_joint]
+
+    def _apply_push(self, applied: np.ndarray) -> np.ndarray | None:
+        """The hip push's generalised force this step (None without a push)."""
+        if not (self._push_force[0] or self._push_force[1]):
+            return None
+        m, d = self.model, self.data
+        self._push[:] = 0.0
+        waist_joint = m.dof_jntid[self._dofs[1]]
+        mujoco.mj_applyFT(m, d, np.array([self._push_force[0], self._push_force[1], 0.0]),
+                          np.zeros(3), np.array(d.xanchor[waist_joint]),
+                          int(m.jnt_bodyid[waist_joint]), self._push)
+        self._push_force = [0.0, 0.0]
+        return self._push
+
+    def _computed_torque_step(self, accelerations: Sequence[float]) -> None:
+        """One mj_step with the hinge torques that give the model joints' θ̈: the hinge rows
+        of M q̈ + c − passive with the foot's acceleration zero (``foot_fixed``), or solved
+        through the contacts (``contacts``: τ0 of the foot-fixed guess, then one Newton step
+        τ = τ0 + B⁻¹(q̈_des − q̈(τ0)) with B = ∂q̈/∂τ from MuJoCo's forward dynamics,
+        contacts included, so the hinges accelerate as commanded, as a stiff joint servo
+        would, and a hip push moves the robot on its foot); clipped to the torque limits."""
+        m, d = self.model, self.data
+        mujoco.mj_step1(m, d)
+        want = self._hinge_accelerations(accelerations)
+        if self.computed_torque == "foot_fixed":
+            torques = self._foot_fixed(want)
+            limits = self._tau_limits
+            torques = [_clip(tau, limits[j]) for tau, (j, _) in
+                       zip(torques, self._hinge_joint, strict=True)]
+            applied = self._applied
+            if self._pushed:  # last step's push force is still in there
+                applied[:] = 0.0
+                self._pushed = False
+            for dof, tau in zip(self._dofs, torques, strict=True):
+                applied[dof] = tau
+            push = self._apply_push(applied)
+            if push is not None:
+                applied += push
+                self._pushed = True
+            self.tau = tuple(torques)
+        else:
+            self._contacts(np.array(want))
+        mujoco.mj_step2(m, d)
+
+    def _foot_fixed(self, want: Sequence[float]) -> list[float]:
+        """τ = [M q̈_des + c − passive]_hinges with the foot's acceleration zero (after
+        mj_step1); plain floats: numpy's per-element access costs more than the physics."""
+        mass, bias, passive = self._mass, self._bias, self._passive  # passive: a file's damping
+        torques = []
+        for row, dof in zip(self._mass_block, self._dofs, strict=True):
+            tau = 0.0
+            first = True
+            for address, a in zip(row, want, strict=True):
+                if address is None:
+                    continue
+                term = mass.item(address) * a
+                tau = term if first else tau + term
+                first = False
+            torques.append(tau + bias.item(dof) - passive.item(dof))
+        return torques
+
+    def _contacts(self, want: np.ndarray) -> None:
+        m, d = self.model, self.data
+        dofs = self._dof_list
+        mujoco.mj_fullM(m, d, self._full)
+        tau = self._full[np.ix_(dofs, dofs)] @ want + d.qfrc_bias[dofs] - d.qfrc_passive[dofs]
+        applied = self._applied
+        push = self._apply_push(applied)
+        if push is None:
+            push = self._push
+            push[:] = 0.0
+
+        def accelerations(torques: np.ndarray) -> np.ndarray:
+            applied[:] = push
+            applied[dofs] += torques
+            mujoco.mj_forwardSkip(m, d, _VEL, 1)
+            return d.qacc[dofs].copy()
+
+        base = accelerations(tau)
+        n = len(dofs)
+        gain = np.empty((n, n))
+        for i in range(n):
+            probe = tau.copy()
+            probe[i] += 1.0
+            gain[:, i] = accelerations(probe) - base
+        try:
+            tau = tau + np.linalg.solve(gain, want - base)
+        except np.linalg.LinAlgError:  # singular only if a hinge had no effect: keep the guess
+            pass
+        tau = np.clip(tau, -np.array(self._tau_limits), np.array(self._tau_limits))
+        applied[:] = push
+        applied[dofs] += tau
+        self._pushed = False
+        self.tau = tuple(float(x) for x in tau)
+
+    def _servo_step(self, at: float) -> None:
+        """One mj_step with the drives' torques, their damping term implicit (see
+        :meth:`attach`): per hinge, unless the law saturates, the damping k_d goes into
+        MuJoCo's joint damping (integrated implicitly) and the rest of the law is applied."""
+        m, d = self.model, self.data
+        drive = self._drive
+        assert drive is not None
+        qpos, qvel = self._qpos, self._qvel
+        position = drive.interface == "position"
+        damping = self._dof_damping
+        limits = self._tau_limits
+        setpoints = [drive.setpoint(j, at) for j in range(len(self._ix.hinges))]
+        drive_torques, implicit = [], []
+        i = 0
+        for j, joint in enumerate(self._ix.hinges):
+            for q, dof, sign, offset in joint:
+                kd, limit = self.kd[i], limits[j]
+                rate = qvel.item(dof)
+                explicit = (self.kp[i] * (offset + sign * setpoints[j] - qpos.item(q))
+                            if position else kd * sign * setpoints[j])
+                law = explicit - kd * rate
+                if -limit <= law <= limit:
+                    damping[dof] = self._own_damping[i] + kd
+                    drive_torques.append(explicit)
+                    implicit.append(True)
+                else:  # saturated: the torque limit, no velocity feedback in this step
+                    damping[dof] = self._own_damping[i]
+                    drive_torques.append(limit if law > limit else -limit)
+                    implicit.append(False)
+                i += 1
+        # The damping goes into the model before mj_step1, which computes the passive forces.
+        mujoco.mj_step1(m, d)
+        applied = self._applied
+        if self._pushed:
+            applied[:] = 0.0
+            self._pushed = False
+        for dof, tau in zip(self._dofs, drive_torques, strict=True):
+            applied[dof] = tau
+        push = self._apply_push(applied)
+        if push is not None:
+            applied += push
+            self._pushed = True
+        mujoco.mj_step2(m, d)
+        after = [qvel.item(dof) for dof in self._dofs]
+        self.tau = tuple(tau - self.kd[i] * after[i] if implicit[i] else tau
+                         for i, tau in enumerate(drive_torques))
 
     # -- outputs -------------------------------------------------------------------------
 
@@ -676,17 +897,18 @@ class MujocoPlant(PlantEngine):
         sensor = self._sensordata.tolist()  # plain floats: ~10x cheaper arithmetic than numpy's
         # Each sole's contact sensor: the net force F on the sole and the torque τ about the
         # contacts' force-weighted centroid c (world axes). The moment about the floor origin
-        # is τ + c × F; its y component is τ_y + c_z F_x − c_x F_z, and the CoP
-        # p = Σ (x_i F_z,i − z_i F_x,i) / Σ F_z,i = −(τ + c × F)_y / F_z.
-        total = moment = 0.0
+        # is τ + c × F; the CoP is x = −(τ + c × F)_y / F_z, y = (τ + c × F)_x / F_z, that
+        # is Σ (x_i F_z,i − z_i F_x,i) / Σ F_z,i and Σ (y_i F_z,i − z_i F_y,i) / Σ F_z,i.
+        total = moment_y = moment_x = 0.0
         for adr in self._sole_net:
             if sensor[adr]:  # contacts found
-                fx, fz = sensor[adr + 1], sensor[adr + 3]
+                fx, fy, fz = sensor[adr + 1], sensor[adr + 2], sensor[adr + 3]
                 total += fz
-                moment += sensor[adr + 7] * fz - sensor[adr + 9] * fx - sensor[adr + 5]
+                moment_y += sensor[adr + 7] * fz - sensor[adr + 9] * fx - sensor[adr + 5]
+                moment_x += sensor[adr + 4] + sensor[adr + 8] * fz - sensor[adr + 9] * fy
         self._normal = total
         if total > CONTACT_FORCE:
-            self._cop = moment / total - self._origin_x
+            self._cop = (moment_y / total - self._origin_x, moment_x / total - self._origin_y)
         r = self._foot_xmat.tolist()  # world_R_foot, row-major
         self._tilt = math.acos(max(-1.0, min(1.0, r[8])))
         # Site (sensor) axes -> foot axes: f_foot = Rᵀ S f_site (S = world_R_site), in plain
@@ -698,8 +920,9 @@ class MujocoPlant(PlantEngine):
         x, y = self._foot_xpos.tolist()[:2]
         self._slip = math.hypot(x - self._origin_x, y - self._origin_y)
 
-    def cop(self) -> float:
-        """True centre of pressure x [m] in the floor frame (the last one while airborne)."""
+    def cop(self) -> tuple[float, float]:
+        """True centre of pressure (x, y) [m] in the floor frame (the last one while
+        airborne)."""
         self._measure()
         return self._cop
 
@@ -708,12 +931,6 @@ class MujocoPlant(PlantEngine):
         return FootState(tilt=self._tilt, slip=self._slip,
                          in_contact=self._normal > CONTACT_FORCE, fallen=self.fallen)
 
-    def state(self) -> tuple[float, float, float, float]:
-        """[θ1, θ2, θ̇1, θ̇2] now."""
-        ix = self._ix
-        qpos, qvel = self._qpos.tolist(), self._qvel.tolist()
-        return qpos[ix.ankle_q], qpos[ix.waist_q], qvel[ix.ankle_v], qvel[ix.waist_v]
-
     def foot_pose(self) -> tuple[float, float, float, float, float, float, float]:
         """The foot body's pose in the plant's frame (the initial sole origin on the floor):
         position x, y, z [m] and orientation quaternion w, x, y, z."""
@@ -721,36 +938,40 @@ class MujocoPlant(PlantEngine):
         w, qx, qy, qz = self.data.xquat[self._ix.foot_body].tolist()
         return (x - self._origin_x, y - self._origin_y, z, w, qx, qy, qz)
 
-    def at_support_edge(self, zmp: float | None = None) -> bool:
-        """True while the CoP is on or past an end of the sole (relative to where the foot is
-        now), or the foot is off the floor."""
+    def measure(self) -> Measurement:
         self._measure()
-        if self._normal <= CONTACT_FORCE:
-            return True
-        p = self._cop if zmp is None else zmp
-        shift = float(self._foot_xpos[0]) - self._origin_x
-        return super().at_support_edge(p - shift)
-
-    def sample(self) -> PlantSample:
-        """What the sensors report now (seeded noise on angles, rates and ZMP)."""
-        cfg = self.config
-        aq, wq, av, wv = self._hinges
-        qpos, qvel = self._qpos, self._qvel
-        theta1, theta2 = qpos.item(aq), qpos.item(wq)
-        dtheta1, dtheta2 = qvel.item(av), qvel.item(wv)
-        self._measure()
-        p = self._cop
+        positions, velocities = self._state()
+        x, y = self._cop
         in_contact = self._normal > CONTACT_FORCE
-        if in_contact:  # at_support_edge, in line
-            x = p - self._foot_xpos.item(0) + self._origin_x
-            low, high = cfg.support_interval
-            edge = not low < x < high
+        if in_contact:  # on or past an edge of the sole, where the foot is now
+            edge = False
+            shift = (self._foot_xpos.item(0) - self._origin_x,
+                     self._foot_xpos.item(1) - self._origin_y)
+            for plane, (low, high) in zip(self.config.planes, self._supports, strict=True):
+                p = plane.sign * ((x, y)[plane.axis] - shift[plane.axis])
+                if not low < p < high:
+                    edge = True
         else:
             edge = True
         foot = FootState(tilt=self._tilt, slip=self._slip, in_contact=in_contact,
                          fallen=self.fallen)
-        theta1, theta2, dtheta1, dtheta2, zmp = (
-            _with_noise(self._rng.gauss, cfg, theta1, theta2, dtheta1, dtheta2, p)
-            if self._noisy else (theta1, theta2, dtheta1, dtheta2, p))
-        return PlantSample(theta1, theta2, dtheta1, dtheta2, zmp, p, edge,
-                           not self.timed_out(), self._force, self._torque, foot)
+        return Measurement(tuple(positions), tuple(velocities),
+                           (x, y if len(self.config.planes) > 1 else 0.0), edge, self._force,
+                           self._torque, foot)
+
+
+def mujoco_physics(config: PlantConfig, warn: Callable[[str], Any] | None = None,
+                   mjcf: str | None = None) -> MujocoPhysics:
+    """:class:`MujocoPhysics` of ``config``; ``warn``: where MuJoCo's own warnings go (one
+    string each) instead of MUJOCO_LOG.TXT in the working directory; MuJoCo's own model
+    errors as one-line ParameterErrors."""
+    if warn is not None:
+        mujoco.set_mju_user_warning(warn)
+    try:
+        return MujocoPhysics(config, mjcf)
+    except (ParameterError, PlantDivergedError):
+        raise
+    except (ValueError, OSError) as error:
+        first = str(error).strip().splitlines()[0] if str(error).strip() else repr(error)
+        raise ParameterError("mujoco.model_file", config.mujoco.model_file or "(generated)",
+                             f"MuJoCo cannot load it: {first}") from None
