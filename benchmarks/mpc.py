@@ -46,9 +46,9 @@ from zmp_balance.analysis.support import (
 )
 from zmp_balance.config import controller_config
 from zmp_balance.control.design import two_mass_servo_design
-from zmp_balance.control.model import LATERAL, LATERAL_ZMP_SIGN, SAGITTAL, hip_push_velocity
+from zmp_balance.control.model import LATERAL, SAGITTAL, hip_push_velocity
 from zmp_balance.control.mpc import MpcPlane, QpSolver, daqp_solver, support_mpc
-from zmp_balance.plants.tipping import TippingPlant
+from zmp_balance.plants.plant import make_plant
 
 RATES = (200.0, 500.0, 1000.0)
 CASES = (("push +30 N*s", 30.0, 0.0), ("push -12 N*s", -12.0, 0.0), ("reference 0.3 m", None, 0.3))
@@ -108,8 +108,8 @@ def _row(label: str, what: str, s: dict, extra: str = "") -> str:
 
 
 def run_rate(rate: float, duration: float = 3.0) -> tuple[dict, Recording | None]:
-    config = plant_config()
-    design = two_mass_servo_design(config.robot, rate_hz=rate)
+    config = plant_config(**{"point_mass.tipping": True})
+    design = two_mass_servo_design(config.sagittal.robot, rate_hz=rate)
     solve_times: list[float] = []  # CPU time of the thread (time.thread_time)
     solve_wall: list[float] = []
     step_times: list[float] = []
@@ -130,7 +130,7 @@ def run_rate(rate: float, duration: float = 3.0) -> tuple[dict, Recording | None
             return out
 
         controller.step = timed
-        run_closed_loop(controller, TippingPlant(config), lambda _t, v=value: v, duration,
+        run_closed_loop(controller, make_plant(config), lambda _t, v=value: v, duration,
                         rate, push=impulse)
         solve_times += controller.counters.solve_times
         solve_wall += solver.wall
@@ -145,13 +145,11 @@ def run_rate(rate: float, duration: float = 3.0) -> tuple[dict, Recording | None
 
 def run_planes(polygon: bool, rate: float = PLANES_RATE, duration: float = 3.0) -> dict:
     """Both planes closed loop (module docstring): per-period QP time and ``step_planes``."""
-    config = plant_config(planes=[SAGITTAL, LATERAL])
-    lateral = config.lateral
-    assert lateral is not None
+    config = plant_config(planes=[SAGITTAL, LATERAL], **{"point_mass.tipping": True})
     options = controller_config({}).mpc
     specs = [MpcPlane(two_mass_servo_design(c.robot, rate_hz=rate), c.acceleration_limits,
-                      c.support_interval, JOINT_BOUNDS, c.robot, axis, sign)
-             for c, axis, sign in ((config, "x", 1.0), (lateral, "y", LATERAL_ZMP_SIGN))]
+                      c.support_interval, JOINT_BOUNDS, c.robot, "xy"[c.axis], c.sign)
+             for c in config.planes]
     qp_cpu: list[float] = []
     qp_wall: list[float] = []
     step_cpu: list[float] = []
@@ -167,7 +165,7 @@ def run_planes(polygon: bool, rate: float = PLANES_RATE, duration: float = 3.0) 
                           horizon=options.horizon, blocks=options.blocks,
                           slack_weight=options.slack_weight, time_budget=None,
                           solver=solvers, clock=time.thread_time)
-        plants = [TippingPlant(config), TippingPlant(lateral)]
+        plant = make_plant(config)
         every = round(config.physics_rate_hz / rate)
         pushes = [impulse, lat_impulse]
         values = [value, lat_value]
@@ -175,22 +173,22 @@ def run_planes(polygon: bool, rate: float = PLANES_RATE, duration: float = 3.0) 
             tick[0] = k
             now = k * dt
             if k == round(0.5 * rate):
-                for plant, push in zip(plants, pushes, strict=True):
+                for index, (plane, push) in enumerate(zip(config.planes, pushes, strict=True)):
                     if push is not None:
-                        plant.push(*hip_push_velocity(plant.config.robot, push))
-            samples = [plant.sample() for plant in plants]
-            refs = [clamp_reference(v, plant.config.support_interval, 0.01)
-                    for plant, v in zip(plants, values, strict=True)]
+                        plant.push_joints(index, hip_push_velocity(plane.robot, push))
+            s = plant.sample()
+            refs = [clamp_reference(v, plane.support_interval, 0.01)
+                    for plane, v in zip(config.planes, values, strict=True)]
             start, cpu = time.perf_counter(), time.thread_time()
-            outs = mpc.step_planes([(s.theta1, s.theta2, s.dtheta1, s.dtheta2) for s in samples],
-                                   [s.zmp for s in samples], refs, dt if k else 0.0)
+            outs = mpc.step_planes([(*s.positions[j:j + 2], *s.velocities[j:j + 2])
+                                    for j in (0, 2)],
+                                   [plane.sign * s.zmp[plane.axis] for plane in config.planes],
+                                   refs, dt if k else 0.0)
             step_cpu.append(time.thread_time() - cpu)
             step_wall.append(time.perf_counter() - start)
-            for plant, out in zip(plants, outs, strict=True):
-                plant.command(out.u1, out.u2, now)
+            plant.command([u for out in outs for u in (out.u1, out.u2)], now)
             for _ in range(every):
-                for plant in plants:
-                    plant.step()
+                plant.step()
         for times, out in ((qp_cpu, "cpu"), (qp_wall, "wall")):
             per_period: dict[int, float] = {}
             for solver in solvers:

@@ -27,7 +27,7 @@ from pathlib import Path
 from zmp_balance.analysis.rigid_body import closed_loop, controller_design, mujoco_factory
 from zmp_balance.analysis.simulation import DEFAULT_STEP
 from zmp_balance.config import plant_config
-from zmp_balance.plants.point_mass import PlantSimulator
+from zmp_balance.plants.plant import make_plant
 
 TARGET_REAL_TIME_FACTOR = 10.0
 
@@ -48,7 +48,7 @@ def _time(make, design, duration: float, repeats: int) -> tuple[float, float, fl
 
 def measure(duration: float = 10.0, repeats: int = 5) -> dict[str, float]:
     design = controller_design()
-    point_mass = lambda: PlantSimulator(plant_config({}))  # noqa: E731
+    point_mass = lambda: make_plant(plant_config({}))  # noqa: E731
     mujoco = mujoco_factory(plant_config({"engine": "mujoco"}))
     load_before = os.getloadavg()[0]
     pm_median, pm_best, pm_cpu, _ = _time(point_mass, design, duration, repeats)

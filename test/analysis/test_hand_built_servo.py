@@ -1,5 +1,5 @@
 """The hand-built servo loop (hand_built_loop.servo_closed_loop, the DDS tests' expectation)
-against zmp_balance's own closed-loop evaluation through ServoJointPlant (discrete design,
+against zmp_balance's own closed-loop evaluation through the servo-drive plant (discrete design,
 drive interpolation, nonlinear ZMP, limits): two implementations of the same loop that share
 no code agree on the undershoot, the figure the servo's lag and the lead change most."""
 

@@ -4,6 +4,7 @@ with its foot flat and in place; pushes; the bisection of the largest push."""
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
@@ -20,8 +21,16 @@ from zmp_balance.analysis.rigid_body import (
 from zmp_balance.analysis.simulation import DEFAULT_STEP, simulate_sampled
 from zmp_balance.config import controller_config, plant_config
 from zmp_balance.control.reference import ReferenceProfile
-from zmp_balance.plants.base import FootState, PlantDivergedError, PlantEngine, PlantSample
-from zmp_balance.plants.point_mass import PlantSimulator
+from zmp_balance.plants.base import (
+    HIP_PUSH,
+    FootState,
+    Measurement,
+    Physics,
+    PlantDivergedError,
+    PlantSample,
+)
+from zmp_balance.plants.drives import AccelerationDrive
+from zmp_balance.plants.plant import Plant, make_plant
 
 DESIGN = controller_design()
 STAND = ReferenceProfile("constant", value=0.0)
@@ -39,7 +48,7 @@ def test_the_design_is_the_controller_nodes():
 
 
 def test_the_point_mass_engine_in_the_loop_reproduces_simulate_sampled():
-    plant = PlantSimulator(plant_config({}))
+    plant = make_plant(plant_config({}))
     run = closed_loop(plant, DESIGN, DEFAULT_STEP, 4.0)
     reference = simulate_sampled(DESIGN, controller_config({}).sagittal.robot,
                                  DEFAULT_STEP, duration=4.0, rate_hz=500.0,
@@ -62,7 +71,7 @@ def test_the_default_mujoco_robot_tracks_the_step_with_the_foot_flat_and_in_plac
     assert run.slip.max() < 5e-3
     # The point masses' loop and the rigid bodies' agree to what the spheres' inertia and
     # the light foot shift (docs/mujoco.md): rise within 2 %, undershoot within 1 mm.
-    point_mass = closed_loop(PlantSimulator(plant_config({})), DESIGN,
+    point_mass = closed_loop(make_plant(plant_config({})), DESIGN,
                              DEFAULT_STEP, 6.0).metrics
     assert m.rise_time == pytest.approx(point_mass.rise_time, rel=0.02)
     assert m.undershoot == pytest.approx(point_mass.undershoot, abs=1e-3)
@@ -78,46 +87,57 @@ def test_a_moderate_hip_push_is_recovered_and_a_large_one_falls():
     assert hard.t[-1] < 2.0
 
 
-class _Threshold(PlantEngine):
-    """A fake engine that falls when pushed harder than ``limit`` N·s (bisection check)."""
+class _Threshold(Physics):
+    """A fake physics that falls when pushed harder than ``limit`` N·s (bisection check)."""
+
+    capabilities = frozenset({HIP_PUSH})
 
     def __init__(self, limit: float) -> None:
-        super().__init__(plant_config({}))
         self.limit = limit
         self.down = False
 
-    def push_hip(self, impulse: float) -> bool:
+    def push_hip(self, axis: int, impulse: float) -> bool:
         self.down = abs(impulse) > self.limit
         return True
 
-    def push(self, d1: float, d2: float) -> bool:
+    def push_joints(self, plane: int, deltas: tuple[float, float]) -> bool:
         return True
 
-    def step(self) -> None:
-        self.time += self.h
+    def step(self, t: float, h: float, drive) -> None:
         if self.limit < 0:
             raise PlantDivergedError("fake blow-up")
 
+    def measure(self) -> Measurement:
+        return Measurement((0.0, 0.0), (0.0, 0.0), (0.0, 0.0), False, (0.0, 0.0, 0.0),
+                           (0.0, 0.0, 0.0), FootState(fallen=self.down))
+
+
+class _SensorOffset(Plant):
+    """The sensor's ZMP (0.01) differs from the true one (0.0)."""
+
     def sample(self) -> PlantSample:
-        # The sensor's ZMP (noisy, 0.01) differs from the true one (0.0).
-        return PlantSample(0.0, 0.0, 0.0, 0.0, 0.01, 0.0, False, True,
-                           foot=FootState(fallen=self.down))
+        return dataclasses.replace(super().sample(), zmp=(0.01, 0.0))
+
+
+def _threshold(limit: float) -> Plant:
+    config = plant_config({})
+    return _SensorOffset(config, _Threshold(limit), AccelerationDrive(config))
 
 
 def test_the_bisection_finds_the_largest_recovered_push_to_the_tolerance():
-    found = largest_push(lambda: _Threshold(7.3), DESIGN, settle=0.6, high=50.0,
+    found = largest_push(lambda: _threshold(7.3), DESIGN, settle=0.6, high=50.0,
                              tolerance=0.1)
     assert 7.2 <= found <= 7.3
-    assert largest_push(lambda: _Threshold(99.0), DESIGN, settle=0.6, high=50.0) == 50.0
+    assert largest_push(lambda: _threshold(99.0), DESIGN, settle=0.6, high=50.0) == 50.0
 
 
 def test_a_blow_up_ends_the_run_with_its_message():
-    run = closed_loop(_Threshold(-1.0), DESIGN, STAND, 1.0)
+    run = closed_loop(_threshold(-1.0), DESIGN, STAND, 1.0)
     assert run.diverged == "fake blow-up" and run.fell and len(run.t) == 1
 
 
 def test_the_run_logs_the_true_zmp_and_the_controller_acts_on_the_measured_one():
-    run = closed_loop(_Threshold(99.0), DESIGN, STAND, 0.1)
+    run = closed_loop(_threshold(99.0), DESIGN, STAND, 0.1)
     assert np.all(run.p == 0.0)
     # z = ∫(p_ref − p_measured) dt = −0.01 t drives u through K's z column.
     controller_z = -0.01 * run.t
@@ -141,7 +161,7 @@ def test_an_ankle_push_past_the_toe_tips_the_free_foot_but_not_the_bolted_one():
     # bolted-down point-mass foot does not care, the free MuJoCo foot tips. (The default
     # push.impulse, 0.2 rad/s, is right at the free foot's limit: docs/mujoco.md.)
     impulse = (0.3, 0.0)
-    bolted = closed_loop(PlantSimulator(plant_config({})), DESIGN, STAND, 4.5,
+    bolted = closed_loop(make_plant(plant_config({})), DESIGN, STAND, 4.5,
                          pushes=[Push(0.5, joints=impulse)])
     assert recovered(bolted) and bolted.p.max() > 0.4
     free = closed_loop(mujoco_plant(), DESIGN, STAND, 4.5, pushes=[Push(0.5, joints=impulse)])

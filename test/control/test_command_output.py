@@ -140,21 +140,22 @@ def test_garbage_never_takes_a_setpoint_outside_its_limits(interface):
 
 
 
-def test_the_plant_engine_follows_command_interface():
-    from zmp_balance.nodes.plant_simulator import make_engine
-    from zmp_balance.plants.point_mass import PlantSimulator
-    from zmp_balance.plants.servo import ServoJointPlant
+def test_the_plant_drive_follows_command_interface():
+    from zmp_balance.plants.drives import AccelerationDrive, ServoDrive
+    from zmp_balance.plants.plant import make_plant
+    from zmp_balance.plants.point_mass import PointMassPhysics
 
-    servo = make_engine(plant_config({"command_interface": "velocity"}), 0.0)
-    assert isinstance(servo, ServoJointPlant) and servo.servo.interface == "velocity"
-    plain = make_engine(plant_config({}), 0.0)
-    assert type(plain) is PlantSimulator
+    servo = make_plant(plant_config({"command_interface": "velocity"}), 0.0)
+    assert isinstance(servo.drive, ServoDrive) and servo.drive.interface == "velocity"
+    plain = make_plant(plant_config({}), 0.0)
+    assert isinstance(plain.drive, AccelerationDrive)
+    assert isinstance(plain.physics, PointMassPhysics)
     pytest.importorskip("mujoco")
-    from zmp_balance.plants.mujoco_servo import MujocoServoPlant
+    from zmp_balance.plants.mujoco import MujocoPhysics
 
-    drives = make_engine(plant_config({"engine": "mujoco",
-                                                      "command_interface": "position"}), 0.0)
-    assert isinstance(drives, MujocoServoPlant) and drives.servo.interface == "position"
+    drives = make_plant(plant_config({"engine": "mujoco", "command_interface": "position"}),
+                        0.0)
+    assert isinstance(drives.physics, MujocoPhysics) and drives.drive.interface == "position"
 
 
 def test_the_last_check_holds_the_previous_value_inside_the_limits():

@@ -11,7 +11,7 @@ import pytest
 from zmp_balance.config import controller_config, plant_config
 from zmp_balance.control.interfaces import InterfaceLimits, SetpointIntegrator
 from zmp_balance.errors import ParameterError
-from zmp_balance.plants.servo import ServoConfig, ServoJointPlant
+from zmp_balance.plants.plant import make_plant
 
 DT = 0.002
 LIMITS = InterfaceLimits(position=(-0.5, 0.5, -1.5, 1.5), velocity=(2.0, 4.0),
@@ -162,28 +162,28 @@ def _safe_then_active(reinitialise_at_switch: bool):
     """A 20 Hz position servo: 0.1 s of safe mode (u = −4 θ̇) from moving joints, then an active
     command (a PD toward θ = 0.05) for 0.5 s. Returns the logs around the switch."""
     moving = (0.0, 0.0, 0.4, -0.3)  # the joints move when safe mode starts
-    config = plant_config({"acceleration_limits": [50.0, 100.0],
-                                          "physics_rate_hz": 2000.0,
-                                          "initial_state": list(moving)})
-    plant = ServoJointPlant(config, ServoConfig("position", (20.0, 20.0)))
+    config = plant_config({"acceleration_limits": [50.0, 100.0], "physics_rate_hz": 2000.0,
+                           "initial_state": list(moving), "command_interface": "position",
+                           "servo.bandwidth_hz": [20.0, 20.0]})
+    plant = make_plant(config)
     tau = 0.5
     integ = make("position", tau, state=moving)
     log = []
     switch = round(0.1 / DT)  # while the joints still move: the servo lags its setpoint
     for k in range(round(0.6 / DT)):
         s = plant.sample()
-        meas = (s.theta1, s.theta2, s.dtheta1, s.dtheta2)
+        meas = (*s.positions, *s.velocities)
         if k < switch:
-            u = (-4.0 * s.dtheta1, -4.0 * s.dtheta2)
+            u = (-4.0 * meas[2], -4.0 * meas[3])
         else:
             if k == switch and reinitialise_at_switch:
                 integ.reinitialise(*meas)
-            u = (-100.0 * (s.theta1 - 0.05) - 20.0 * s.dtheta1, -20.0 * s.dtheta2)
+            u = (-100.0 * (meas[0] - 0.05) - 20.0 * meas[2], -20.0 * meas[3])
         u = tuple(max(-a, min(a, x)) for x, a in zip(u, LIMITS.acceleration, strict=True))
         r_before, w_before = list(integ.position), list(integ.velocity)
         sp = integ.update(*u, DT, meas)
         log.append((r_before, w_before, meas, u, sp.values))
-        plant.command(*sp.values, k * DT)
+        plant.command(sp.values, k * DT)
         plant.advance_to((k + 1) * DT)
     return log, switch, tau
 

@@ -14,7 +14,7 @@ from zmp_balance.control.design import two_mass_servo_design
 from zmp_balance.control.law import ServoController, rest_command
 from zmp_balance.control.supervisor import Mode, Rejection, Supervisor
 from zmp_balance.errors import ParameterError
-from zmp_balance.plants.planes import PlanesPlant
+from zmp_balance.plants.plant import make_plant
 
 K = np.array([[40.0, 9.0, 19.0, 3.7, -40.0, -0.7], [-118.0, -20.0, -41.0, -6.3, 123.0, 3.3]])
 NAMES = ["ankle_pitch", "waist_pitch", "ankle_roll", "waist_roll"]
@@ -94,16 +94,17 @@ def test_a_support_polygon_clamps_the_reference_inside_it_less_the_margin():
                                                                                 abs=1e-12)
 
 
-def test_the_plant_refuses_the_lateral_plane_on_engines_without_it():
-    with pytest.raises(ParameterError, match="needs command_interface acceleration"):
-        plant_config({**TWO, "point_mass.tipping": True})
-    with pytest.raises(ParameterError) as error:  # the MuJoCo engine has one set of bodies
+def test_the_plant_takes_the_lateral_plane_on_every_engine_and_one_robot_on_mujoco():
+    for values in ({"point_mass.tipping": True}, {"command_interface": "velocity"},
+                   {"engine": "mujoco", "command_interface": "position",
+                    "servo.bandwidth_hz": [2.0, 2.0]}):
+        assert plant_config({**TWO, **values}).plane_names == ("sagittal", "lateral")
+    with pytest.raises(ParameterError) as error:  # the generated 3-D robot is one set of bodies
         plant_config({**TWO, "engine": "mujoco", "lateral.robot.l2": 0.4})
     assert str(error.value).startswith("parameter 'lateral.robot.l2' = 0.4: must equal "
                                        "robot.l2 (0.5) with engine mujoco")
-    assert plant_config({**TWO, "engine": "mujoco"}).lateral is not None
     config = plant_config({**TWO, "noise.seed": 3})
-    assert config.lateral is not None and config.lateral.noise_seed == 4
+    assert config.noise.seed == 3  # plane k draws from seed + k (plants/plant.py)
 
 
 # -- one watchdog ----------------------------------------------------------------------------
@@ -169,14 +170,14 @@ def rotated_com_y(m1, m2, l1, l2, roll1, roll2) -> float:
 
 
 def test_the_plant_rolled_has_its_zmp_where_the_rotated_links_put_it():
-    plant = PlanesPlant(plant_config({
+    plant = make_plant(plant_config({
         **TWO, "lateral.robot.m1": 35.0, "lateral.robot.m2": 35.0, "lateral.robot.l1": 0.9,
         "lateral.robot.l2": 0.35, "lateral.initial_state": [0.05, -0.1, 0.0, 0.0]}))
     sample = plant.sample()
     # At rest the ZMP is the centre of mass: a positive roll takes it to -y.
     want = rotated_com_y(35.0, 35.0, 0.9, 0.35, 0.05, -0.1)
     assert want < 0.0
-    assert plant.zmp_y == pytest.approx(want, abs=1e-12)
+    assert sample.zmp[1] == pytest.approx(want, abs=1e-12)
     from zmp_balance.control.wrench import zmp_from_wrench
     assert zmp_from_wrench(sample.force, sample.torque) == pytest.approx((0.0, want), abs=1e-12)
     assert sample.force[2] == pytest.approx(70.0 * 9.81)
@@ -185,7 +186,7 @@ def test_the_plant_rolled_has_its_zmp_where_the_rotated_links_put_it():
 def test_both_planes_track_x_y_on_the_plants_and_settle_where_the_rotated_links_say():
     values = {**TWO, "lateral.robot.l1": 0.9, "lateral.robot.l2": 0.35}
     config = controller_config(values)
-    plant = PlanesPlant(plant_config(values))
+    plant = make_plant(plant_config(values))
     sup = Supervisor(config, [
         ServoController(two_mass_servo_design(c.robot, c.weights, 500.0).K,
                         c.acceleration_limits) for c in config.planes])
@@ -194,26 +195,23 @@ def test_both_planes_track_x_y_on_the_plants_and_settle_where_the_rotated_links_
         now = 0.002 * k
         plant.advance_to(now)
         s = plant.sample()
-        lat = plant.lateral_sample
-        sup.on_joint_state(NAMES, [s.theta1, s.theta2, lat.theta1, lat.theta2],
-                           [s.dtheta1, s.dtheta2, lat.dtheta1, lat.dtheta2], now)
-        sup.on_zmp(s.zmp, plant.zmp_y, now)
+        sup.on_joint_state(NAMES, list(s.positions), list(s.velocities), now)
+        sup.on_zmp(s.zmp[0], s.zmp[1], now)
         command = sup.tick(now)
         if command is not None:
-            plant.command_planes(command, now)
-    assert s.zmp == pytest.approx(0.1, abs=1e-4)
-    assert plant.zmp_y == pytest.approx(0.03, abs=1e-4)
+            plant.command(command, now)
+    assert s.zmp == pytest.approx((0.1, 0.03), abs=1e-4)
     # Standing still at y = 0.03: the centre of mass is there, the roll angle negative.
-    assert lat.theta2 == pytest.approx(0.0, abs=1e-3)  # the v integrator brings theta2 to 0
-    assert rotated_com_y(30.0, 40.0, 0.9, 0.35, lat.theta1, lat.theta2) == pytest.approx(
-        0.03, abs=1e-4)
-    assert lat.theta1 < 0.0
+    roll1, roll2 = s.positions[2:]
+    assert roll2 == pytest.approx(0.0, abs=1e-3)  # the v integrator brings theta2 to 0
+    assert rotated_com_y(30.0, 40.0, 0.9, 0.35, roll1, roll2) == pytest.approx(0.03, abs=1e-4)
+    assert roll1 < 0.0
 
 
 def test_zmp_source_wrench_feeds_both_planes_from_the_foot_wrench():
     values = {**TWO, "zmp_source": "wrench", "lateral.robot.l1": 0.9}
     config = controller_config(values)
-    plant = PlanesPlant(plant_config(values))
+    plant = make_plant(plant_config(values))
     sup = Supervisor(config, [
         ServoController(two_mass_servo_design(c.robot, c.weights, 500.0).K,
                         c.acceleration_limits) for c in config.planes])
@@ -222,13 +220,11 @@ def test_zmp_source_wrench_feeds_both_planes_from_the_foot_wrench():
         now = 0.002 * k
         plant.advance_to(now)
         s = plant.sample()
-        lat = plant.lateral_sample
-        sup.on_joint_state(NAMES, [s.theta1, s.theta2, lat.theta1, lat.theta2],
-                           [s.dtheta1, s.dtheta2, lat.dtheta1, lat.dtheta2], now)
+        sup.on_joint_state(NAMES, list(s.positions), list(s.velocities), now)
         assert sup.on_wrench(0, "foot_ft", s.force, s.torque, now) is None
-        assert sup.planes[1].zmp == pytest.approx(-plant.zmp_y, abs=1e-12)  # the wrench's y
+        assert sup.planes[1].zmp == pytest.approx(-s.zmp[1], abs=1e-12)  # the wrench's y
         command = sup.tick(now)
         if command is not None:
-            plant.command_planes(command, now)
-    assert (s.zmp, plant.zmp_y) == pytest.approx((0.1, -0.03), abs=1e-4)
-    assert lat.theta1 > 0.0  # the centre of mass at -y: a positive roll
+            plant.command(command, now)
+    assert s.zmp == pytest.approx((0.1, -0.03), abs=1e-4)
+    assert s.positions[2] > 0.0  # the centre of mass at -y: a positive roll

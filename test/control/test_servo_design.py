@@ -19,7 +19,7 @@ from zmp_balance.control.servo_design import (
     servo_model,
 )
 from zmp_balance.errors import ParameterError
-from zmp_balance.plants.servo import ServoConfig, ServoJointPlant
+from zmp_balance.plants.drives import ServoDrive
 
 ROBOT = RobotParameters()
 F_HZ = (8.0, 13.0)
@@ -27,15 +27,17 @@ ZETA = 0.7
 TAU = 0.8
 
 
-def _plant(interface: str) -> ServoJointPlant:
-    config = plant_config({"acceleration_limits": [1e6, 1e6]})
-    return ServoJointPlant(config, ServoConfig(interface, F_HZ, ZETA, "hold"))
+def _drive(interface: str) -> ServoDrive:
+    config = plant_config({"acceleration_limits": [1e6, 1e6], "command_interface": interface,
+                           "servo.bandwidth_hz": list(F_HZ), "servo.damping_ratio": ZETA,
+                           "servo.interpolation": "hold"})
+    return ServoDrive(config, (0.0, 0.0))
 
 
 def _derivative(interface: str, x: np.ndarray, u: np.ndarray, dt: float
                 ) -> tuple[np.ndarray, float]:
     """ẋ_s and p of the real pieces: the plant's servo law, the integrator's update."""
-    plant = _plant(interface)
+    drive = _drive(interface)
     theta, dtheta = x[0:2], x[2:4]
     if interface == "position":
         r, w = x[4:6], x[6:8]
@@ -43,7 +45,8 @@ def _derivative(interface: str, x: np.ndarray, u: np.ndarray, dt: float
     else:
         r, w = np.zeros(2), x[4:6]
         setpoint = w
-    ddtheta = np.array(plant.joint_accelerations(*theta, *dtheta, *setpoint))
+    drive.command(list(setpoint), 0.0)
+    ddtheta = np.array([drive.acceleration(j, 0.0, theta[j], dtheta[j]) for j in range(2)])
     integ = SetpointIntegrator(interface, InterfaceLimits(position=(-0.5, 0.5, -1.5, 1.5),
                                                           velocity=(1e3, 1e3),
                                                           acceleration=(1e6, 1e6)), TAU)

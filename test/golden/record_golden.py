@@ -25,10 +25,8 @@ import numpy as np
 HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE.parents[1]))
 
+from zmp_balance.analysis.loop import Push, run_loop, split_parameters  # noqa: E402
 from zmp_balance.config import controller_config, plant_config  # noqa: E402
-from zmp_balance.config.schema import CONTROLLER, PLANT, defaults  # noqa: E402
-from zmp_balance.control.controller import BalanceController  # noqa: E402
-from zmp_balance.plants.plant import make_plant  # noqa: E402
 
 try:
     from golden.golden_cases import CASES, STEP_TIME, Case
@@ -38,47 +36,22 @@ except ImportError:  # run as a script
 
 
 def run_case(case: Case, model_file: str = "") -> dict[str, np.ndarray]:
+    """The case's closed loop (zmp_balance.analysis.loop) as the golden table: per period t,
+    robot joint positions, velocities, measured ZMP x and y (y 0 with one plane), command."""
     params = dict(case.params)
     if case.model_file:
         params["mujoco.model_file"] = model_file
-    config = controller_config({k: v for k, v in params.items() if k in defaults(CONTROLLER)})
-    plant_cfg = plant_config({k: v for k, v in params.items() if k in defaults(PLANT)})
-    plant = make_plant(plant_cfg, 0.0)
-    planes = len(plant_cfg.planes) > 1
-    controller = BalanceController(config, clock=lambda: 0.0)
-    names = list(config.joint_names)
-    dt = 1.0 / config.control_rate_hz
-    periods = round(case.duration / dt)
-    rows = []
-    reference_sent = False
-    pushed = False
-    for k in range(periods + 1):
-        t = k * dt
-        plant.advance_to(t)
-        s = plant.sample()
-        positions, velocities = plant.joint_states(s)
-        zmp = s.zmp
-        if config.zmp_source == "wrench":
-            controller.on_wrench(0, plant_cfg.wrench_frame_id, s.force, s.torque, t)
-        else:
-            controller.on_zmp(zmp[0], zmp[1], t)
-        controller.on_joint_state(names, positions, velocities, t)
-        if not reference_sent and t >= STEP_TIME - 1e-12:
-            controller.on_reference(*case.step)
-            reference_sent = True
-        command = controller.tick(t)
-        if command is not None:
-            plant.command(command, t)
-        else:
-            command = [np.nan] * len(names)
-        if not pushed and t >= case.push_time - 1e-12:
-            if case.hip_push:
-                plant.push_hip(0, case.hip_push)
-            else:
-                plant.push_joints(0, case.joint_push)
-            pushed = True
-        rows.append((t, *positions, *velocities, zmp[0], zmp[1] if planes else 0.0, *command))
-    return {"trace": np.array(rows, dtype=float), "joints": np.array(names)}
+    pushes = [Push(case.push_time, hip=case.hip_push)] if case.hip_push else [
+        Push(case.push_time, joints=case.joint_push)]
+    run = run_loop(params, case.duration,
+                   lambda t: case.step if t >= STEP_TIME - 1e-12 else None, pushes)
+    names = split_parameters(params)[0]
+    config = controller_config(names)
+    measured = run.measured.copy()
+    if len(config.planes) == 1:
+        measured[:, 1] = 0.0
+    trace = np.column_stack([run.t, run.positions, run.velocities, measured, run.commands])
+    return {"trace": trace, "joints": np.array(config.joint_names)}
 
 
 def main() -> None:

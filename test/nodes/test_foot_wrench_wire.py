@@ -11,8 +11,7 @@ from geometry_msgs.msg import PointStamped, WrenchStamped
 from rclpy.serialization import deserialize_message
 from sensor_msgs.msg import JointState
 
-from zmp_balance.nodes.plant_simulator import _js_slot, _set_zmp, _wrench_slot
-from zmp_balance.nodes.wire import CdrTemplate
+from zmp_balance.nodes.wire import CdrTemplate, field_setter
 
 VALUES = (0.0, -0.0, 0.1234567890123, -686.7, 1e300, -1e-300, 3.0e-5, math.pi)
 STAMPS = ((0, 0), (1_797_286_338, 123_456_789), (2**31 - 1, 999_999_999))
@@ -22,7 +21,8 @@ STAMPS = ((0, 0), (1_797_286_338, 123_456_789), (2**31 - 1, 999_999_999))
 def test_wrench_bytes_read_back_by_rclpy(length: int) -> None:
     msg = WrenchStamped()
     msg.header.frame_id = "f" * length
-    template = CdrTemplate(msg, [_wrench_slot(p, a) for p in ("force", "torque") for a in "xyz"])
+    template = CdrTemplate(msg, [field_setter("wrench", p, a) for p in ("force", "torque")
+                                 for a in "xyz"])
     for sec, nanosec in STAMPS:
         values = VALUES[:3] + VALUES[-3:]
         out = deserialize_message(template.pack(sec, nanosec, values), WrenchStamped)
@@ -40,8 +40,8 @@ def test_joint_state_bytes_read_back_by_rclpy(names) -> None:
     msg.name = list(names)
     msg.position = [0.0, 0.0]
     msg.velocity = [0.0, 0.0]
-    template = CdrTemplate(msg, [_js_slot("position", 0), _js_slot("position", 1),
-                                 _js_slot("velocity", 0), _js_slot("velocity", 1)])
+    template = CdrTemplate(msg, [field_setter("position", 0), field_setter("position", 1),
+                                 field_setter("velocity", 0), field_setter("velocity", 1)])
     for sec, nanosec in STAMPS:
         for k in range(len(VALUES) - 3):
             values = VALUES[k:k + 4]
@@ -56,7 +56,7 @@ def test_joint_state_bytes_read_back_by_rclpy(names) -> None:
 def test_point_bytes_read_back_by_rclpy(length: int) -> None:
     msg = PointStamped()
     msg.header.frame_id = "b" * length
-    template = CdrTemplate(msg, [_set_zmp])
+    template = CdrTemplate(msg, [field_setter("point", "x")])
     for x in VALUES:
         out = deserialize_message(template.pack(5, 6, (x,)), PointStamped)
         assert out.point.x == x and out.point.y == 0.0 and out.point.z == 0.0

@@ -20,7 +20,7 @@ from support.one_plane import OnePlane
 from zmp_balance.config import controller_config, plant_config
 from zmp_balance.control.controller import design_for
 from zmp_balance.control.law import ServoController
-from zmp_balance.plants.point_mass import PlantSimulator
+from zmp_balance.plants.plant import make_plant
 
 domain_id = ros_harness.domain_id
 launcher = ros_harness.launcher
@@ -37,23 +37,23 @@ def simulate(limits, anti_windup: bool, seconds: float = 12.0):
     servo = ServoController(design_for(config).K, config.sagittal.acceleration_limits,
                             anti_windup=anti_windup)
     sup = OnePlane(config, servo)
-    plant = PlantSimulator(plant_config({"acceleration_limits": [100.0, 100.0],
-                                                        "command_timeout": 10.0}))
+    plant = make_plant(plant_config({"acceleration_limits": [100.0, 100.0],
+                                     "command_timeout": 10.0}))
     names = list(config.joint_names)
     sup.on_reference(STEP)
     out, saturated = [], 0
     for k in range(int(seconds * 500)):
         t = k * 0.002
         s = plant.sample()
-        sup.on_joint_state(names, [s.theta1, s.theta2], [s.dtheta1, s.dtheta2], t)
-        sup.on_zmp(s.zmp, t)
+        sup.on_joint_state(names, list(s.positions), list(s.velocities), t)
+        sup.on_zmp(s.zmp[0], t)
         u = sup.tick(t)
         assert abs(u[0]) <= limits[0] and abs(u[1]) <= limits[1]
         saturated += sup.saturated
-        plant.command(u[0], u[1], plant.time)
+        plant.command(u, plant.time)
         plant.step()
         plant.step()
-        out.append((t, s.zmp_true))
+        out.append((t, s.zmp_true[0]))
     return out, saturated
 
 

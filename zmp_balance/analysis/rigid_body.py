@@ -2,10 +2,11 @@
 
 :func:`closed_loop` runs :class:`~zmp_balance.control.law.ServoController` with the gain of
 :func:`~zmp_balance.control.design.two_mass_servo_design` (discrete at the control rate, as
-``nodes/controller.py`` builds it through ``design_for``) against a
-:class:`~zmp_balance.plants.base.PlantEngine` (point mass or MuJoCo) in simulated time: every
+the controller builds it through ``design_for``) against a
+:class:`~zmp_balance.plants.plant.Plant` (point mass or MuJoCo) in simulated time: every
 control period it reads ``plant.sample()`` (joint state and measured ZMP), steps the law,
-``plant.command``-s the result and runs the physics steps of one period. Pushes
+``plant.command``-s the result and runs the physics steps of one period (the law alone, no
+supervisor: zmp_balance.analysis.loop runs the whole controller). Pushes
 (:class:`Push`) happen at given times. The controller's model may differ from the plant's: that
 is the robustness study of docs/mujoco.md (:func:`robustness_table`, :func:`largest_push`).
 """
@@ -14,7 +15,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Any
 
 import numpy as np
@@ -26,8 +27,9 @@ from zmp_balance.control.law import ServoController
 from zmp_balance.control.model import RobotParameters
 from zmp_balance.control.options import ControllerConfig
 from zmp_balance.control.reference import ReferenceProfile
-from zmp_balance.plants.base import PlantDivergedError, PlantEngine
+from zmp_balance.plants.base import PlantDivergedError
 from zmp_balance.plants.options import PlantConfig
+from zmp_balance.plants.plant import Plant, make_plant
 
 __all__ = [
     "ClosedLoopRun",
@@ -46,8 +48,8 @@ __all__ = [
 
 @dataclass(frozen=True)
 class Push:
-    """At ``time`` [s]: a hip impulse ``hip`` [N·s] (+x forward; engines with ``push_hip``)
-    and/or a joint velocity impulse ``joints`` [rad/s] (``PlantEngine.push``)."""
+    """At ``time`` [s]: a hip impulse ``hip`` [N·s] (+x forward; engines with a hip push)
+    and/or a joint velocity impulse ``joints`` [rad/s] (``Plant.push_joints``)."""
 
     time: float
     hip: float = 0.0
@@ -89,7 +91,7 @@ def controller_design(config: ControllerConfig | None = None,
     return two_mass_servo_design(robot or config.sagittal.robot, config.sagittal.weights, rate)
 
 
-def closed_loop(plant: PlantEngine, design: LqDesign,
+def closed_loop(plant: Plant, design: LqDesign,
                 reference: ReferenceProfile | None = None, duration: float = 5.0,
                 control_rate_hz: float = 500.0,
                 limits: tuple[float, float] = (10.0, 30.0),
@@ -120,20 +122,20 @@ def closed_loop(plant: PlantEngine, design: LqDesign,
         now = plant.time - start
         s = plant.sample()
         r = reference(now)
-        out = controller.step(s.theta1, s.theta2, s.dtheta1, s.dtheta2, s.zmp, r,
-                              dt if k else 0.0)
-        plant.command(out.u1, out.u2, plant.time)
+        (theta1, theta2), (dtheta1, dtheta2) = s.positions[:2], s.velocities[:2]
+        out = controller.step(theta1, theta2, dtheta1, dtheta2, s.zmp[0], r, dt if k else 0.0)
+        plant.command((out.u1, out.u2), plant.time)
         foot = s.foot
-        rows.append((now, s.theta1, s.theta2, s.dtheta1, s.dtheta2, out.u1, out.u2,
-                     s.zmp_true, r, foot.tilt, foot.slip, foot.in_contact, foot.fallen))
+        rows.append((now, theta1, theta2, dtheta1, dtheta2, out.u1, out.u2,
+                     s.zmp_true[0], r, foot.tilt, foot.slip, foot.in_contact, foot.fallen))
         if foot.fallen:
             break
         while pending and pending[0].time <= now + 0.5 * dt:
             push = pending.pop(0)
             if push.hip:
-                plant.push_hip(push.hip)  # type: ignore[attr-defined]
+                plant.push_hip(0, push.hip)
             if push.joints != (0.0, 0.0):
-                plant.push(*push.joints)
+                plant.push_joints(0, push.joints)
         try:
             for _ in range(every):
                 plant.step()
@@ -163,15 +165,17 @@ def recovered(run: ClosedLoopRun, tolerance: float = 0.005, tilt: float = math.r
 
 
 def mujoco_factory(config: PlantConfig, mass_distribution: str = "spheres"
-                   ) -> Callable[[], PlantEngine]:
-    """A function that builds a fresh MuJoCo plant of ``config`` (generated model)."""
-    from zmp_balance.plants.mujoco import MujocoPlant, robot_mjcf
+                   ) -> Callable[[], Plant]:
+    """A function that builds a fresh MuJoCo plant of ``config`` (generated model; engine
+    mujoco whatever ``config.engine`` says)."""
+    from zmp_balance.plants.mujoco import robot_mjcf
 
+    config = replace(config, engine="mujoco")
     text = robot_mjcf(config, mass_distribution=mass_distribution)
-    return lambda: MujocoPlant(config, mjcf=text)
+    return lambda: make_plant(config, mjcf=text)
 
 
-def largest_push(make_plant: Callable[[], PlantEngine], design: LqDesign,
+def largest_push(new_plant: Callable[[], Plant], design: LqDesign,
                      direction: float = 1.0, push_time: float = 0.5, settle: float = 4.0,
                      high: float = 200.0, tolerance: float = 1.0,
                      control_rate_hz: float = 500.0,
@@ -180,7 +184,7 @@ def largest_push(make_plant: Callable[[], PlantEngine], design: LqDesign,
     robot standing at p_ref = 0 recovers (:func:`recovered`) within ``settle`` s; bisection
     to ``tolerance`` between 0 and ``high``. The first push that fails bounds it above
     (recovery is taken to be monotonic in the impulse). ``kind="ankle"``: the joint velocity
-    impulse [rad/s] on θ̇1 of ``PlantEngine.push`` (the ~/push service's) instead."""
+    impulse [rad/s] on θ̇1 of ``Plant.push_joints`` (the ~/push service's) instead."""
     if kind not in ("hip", "ankle"):
         raise ValueError(f"kind = {kind!r}: must be hip or ankle")
     reference = ReferenceProfile("constant", value=0.0)
@@ -188,7 +192,7 @@ def largest_push(make_plant: Callable[[], PlantEngine], design: LqDesign,
     def ok(impulse: float) -> bool:
         push = (Push(push_time, hip=direction * impulse) if kind == "hip"
                 else Push(push_time, joints=(direction * impulse, 0.0)))
-        run = closed_loop(make_plant(), design, reference, push_time + settle,
+        run = closed_loop(new_plant(), design, reference, push_time + settle,
                           control_rate_hz, limits, [push])
         return recovered(run)
 
@@ -221,10 +225,11 @@ class RobustnessRow:
 
 def _scaled(config: PlantConfig, masses: float, lengths: float, upper: float = 1.0
             ) -> PlantConfig:
-    r = config.robot
+    plane = config.sagittal
+    r = plane.robot
     robot = RobotParameters(r.m1 * masses, r.m2 * masses * upper, r.l1 * lengths,
                             r.l2 * lengths, r.g)
-    return PlantConfig(**{**config.__dict__, "robot": robot})
+    return replace(config, planes=(replace(plane, robot=robot), *config.planes[1:]))
 
 
 VARIANTS: tuple[tuple[str, float, float, float, str], ...] = (
@@ -249,7 +254,7 @@ def robustness_table(variants: Sequence[tuple[str, float, float, float, str]] = 
     controller = controller_config({})
     design = controller_design(controller)
     base = plant_config({"engine": "mujoco"})
-    rate, limits = controller.control_rate_hz, controller.acceleration_limits
+    rate, limits = controller.control_rate_hz, controller.sagittal.acceleration_limits
     rows = []
     for name, masses, lengths, upper, distribution in variants:
         make = mujoco_factory(_scaled(base, masses, lengths, upper), distribution)

@@ -1,10 +1,11 @@
 """Offline evaluation of the balance loop through servo joints (closed loop, simulated time).
 
 Loop (all ROS-free, the pieces a node would wire): the plant
-:class:`~zmp_balance.plants.servo.ServoJointPlant` at ``physics_rate_hz``; every control
-period T = 1/``control_rate_hz`` the controller reads the plant's sample (θ, θ̇, the measured
-ZMP), computes u, the :class:`~zmp_balance.control.interfaces.SetpointIntegrator` turns u into
-a setpoint, and the plant receives it (the drive interpolates it over the next period).
+:func:`~zmp_balance.plants.plant.make_plant` (point masses, servo drives) at
+``physics_rate_hz``; every control period T = 1/``control_rate_hz`` the controller reads the
+plant's sample (θ, θ̇, the measured ZMP), computes u, the
+:class:`~zmp_balance.control.interfaces.SetpointIntegrator` turns u into a setpoint, and the
+plant receives it (the drive interpolates it over the next period).
 Designs:
 
 * ``paper``: the paper's discrete LQ servo (eq. 7, 10-12) through
@@ -29,6 +30,7 @@ import argparse
 import math
 import random
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -40,7 +42,7 @@ from zmp_balance.control.law import ServoController
 from zmp_balance.control.model import RobotParameters
 from zmp_balance.control.servo_design import ServoAwareLaw, servo_aware_design
 from zmp_balance.plants.options import PlantConfig
-from zmp_balance.plants.servo import ServoConfig, ServoJointPlant
+from zmp_balance.plants.plant import make_plant
 
 __all__ = ["LoopResult", "largest_push", "lowest_bandwidth", "main", "simulate_servo_loop"]
 
@@ -66,11 +68,11 @@ class LoopResult:
 
 
 def _plant_config(robot: RobotParameters, acceleration_limits: tuple[float, float],
-                  physics_rate_hz: float) -> PlantConfig:
+                  physics_rate_hz: float, **drive: Any) -> PlantConfig:
     return plant_config({
         "robot.m1": robot.m1, "robot.m2": robot.m2, "robot.l1": robot.l1,
         "robot.l2": robot.l2, "robot.g": robot.g, "physics_rate_hz": physics_rate_hz,
-        "acceleration_limits": list(acceleration_limits), "command_timeout": 10.0})
+        "acceleration_limits": list(acceleration_limits), "command_timeout": 10.0, **drive})
 
 
 def simulate_servo_loop(design: str = "paper", interface: str = "position",
@@ -96,11 +98,12 @@ def simulate_servo_loop(design: str = "paper", interface: str = "position",
     if design not in DESIGNS:
         raise ValueError(f"design = {design!r}: must be one of {', '.join(DESIGNS)}")
     robot = robot or RobotParameters()
-    config = _plant_config(robot, servo_acceleration_limits, physics_rate_hz)
-    plant = ServoJointPlant(config, ServoConfig(interface, (bandwidth_hz, bandwidth_hz),
-                                                damping_ratio, interpolation,
-                                                interpolation_period=interpolation_period))
-    limits = InterfaceLimits(position=config.joint_position_limits, velocity=velocity_limits,
+    config = _plant_config(robot, servo_acceleration_limits, physics_rate_hz, **{
+        "command_interface": interface, "servo.bandwidth_hz": [bandwidth_hz, bandwidth_hz],
+        "servo.damping_ratio": damping_ratio, "servo.interpolation": interpolation,
+        "servo.interpolation_period": interpolation_period})
+    plant = make_plant(config)
+    limits = InterfaceLimits(position=config.sagittal.position_limits, velocity=velocity_limits,
                              acceleration=acceleration_limits)
     assumed = bandwidth_hz if design_bandwidth_hz is None else design_bandwidth_hz
     lead = (assumed, assumed) if design == "servo_inverse" and interface != "acceleration" else None
@@ -125,42 +128,43 @@ def simulate_servo_loop(design: str = "paper", interface: str = "position",
     s_log = np.empty((periods, 2))
     p_log = np.empty(periods)
     r_log = np.empty(periods)
-    low, high = config.support_interval
-    lo1, hi1, lo2, hi2 = config.joint_position_limits
+    low, high = config.sagittal.support_interval
+    lo1, hi1, lo2, hi2 = config.sagittal.position_limits
     pushed = push == 0.0
     rng = random.Random(seed)
     hit_limit = left_support = False
     for k in range(periods):
         now = k * dt
         if not pushed and now >= 0.5:
-            plant.push(push, 0.0)
+            plant.push_joints(0, (push, 0.0))
             pushed = True
         sample = plant.sample()
-        joints = (sample.theta1, sample.theta2, sample.dtheta1, sample.dtheta2)
+        joints = (*sample.positions, *sample.velocities)
+        zmp, zmp_true = sample.zmp[0], sample.zmp_true[0]
         p_ref = step if step else 0.0
         if k == 0:
             integrator.reinitialise(*joints)
         if design != "servo_aware":
-            out = law.step(*joints, sample.zmp, p_ref, dt if k else 0.0)
+            out = law.step(*joints, zmp, p_ref, dt if k else 0.0)
             u1, u2 = out.u1, out.u2
         else:
             if interface == "position":
                 state = (*integrator.position, *integrator.velocity)
             else:
                 state = tuple(integrator.velocity)
-            u1, u2, _ = aware.step(joints, state, sample.zmp, p_ref, dt if k else 0.0)
+            u1, u2, _ = aware.step(joints, state, zmp, p_ref, dt if k else 0.0)
         sp = integrator.update(u1, u2, dt, joints)
         arrival = now
         if jitter:
             arrival = now + rng.uniform(0.0, jitter)
             plant.advance_to(arrival)
-        plant.command(*sp.values, arrival)
+        plant.command(sp.values, arrival)
         t_log[k], th_log[k], u_log[k], s_log[k] = now, joints[:2], (u1, u2), sp.values
-        p_log[k], r_log[k] = sample.zmp_true, p_ref
-        if not math.isfinite(sample.zmp_true) or abs(sample.theta1) > 10.0:
+        p_log[k], r_log[k] = zmp_true, p_ref
+        if not math.isfinite(zmp_true) or abs(joints[0]) > 10.0:
             break
-        left_support = left_support or not low < sample.zmp_true < high
-        hit_limit = hit_limit or not (lo1 < sample.theta1 < hi1 and lo2 < sample.theta2 < hi2)
+        left_support = left_support or not low < zmp_true < high
+        hit_limit = hit_limit or not (lo1 < joints[0] < hi1 and lo2 < joints[1] < hi2)
         plant.advance_to(now + dt)
     else:
         k = periods

@@ -29,7 +29,7 @@ import argparse
 import math
 import sys
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -40,8 +40,7 @@ from zmp_balance.control.law import ServoController
 from zmp_balance.control.model import RobotParameters, hip_push_velocity
 from zmp_balance.control.mpc import SupportMpc
 from zmp_balance.plants.options import PlantConfig
-from zmp_balance.plants.point_mass import PlantSimulator
-from zmp_balance.plants.tipping import TippingPlant
+from zmp_balance.plants.plant import Plant, make_plant
 
 __all__ = [
     "PushRun",
@@ -103,12 +102,13 @@ def make_controller(mode: str, design: LqDesign, config: PlantConfig,
                     zmp_margin: float = SCHEMA_BY_NAME["mpc.zmp_margin"].default,
                     **mpc_options) -> ServoController | SupportMpc:
     """The LQ servo ('lq') or the support MPC ('mpc') with the plant's limits and foot."""
+    plane = config.sagittal
     if mode == "lq":
-        return ServoController(design.K, config.acceleration_limits)
+        return ServoController(design.K, plane.acceleration_limits)
     if mode == "mpc":
-        options = {"robot": config.robot, "joint_bounds": JOINT_BOUNDS} | mpc_options
-        return SupportMpc.one_plane(design, config.support_interval,
-                                    config.acceleration_limits, zmp_margin=zmp_margin, **options)
+        options = {"robot": plane.robot, "joint_bounds": JOINT_BOUNDS} | mpc_options
+        return SupportMpc.one_plane(design, plane.support_interval, plane.acceleration_limits,
+                                    zmp_margin=zmp_margin, **options)
     raise ValueError(f"mode = {mode!r}: must be one of {', '.join(MODES)}")
 
 
@@ -117,7 +117,7 @@ def clamp_reference(value: float, support: tuple[float, float], margin: float) -
     return min(max(value, support[0] + margin), support[1] - margin)
 
 
-def run_closed_loop(controller: ServoController | SupportMpc, plant: PlantSimulator,
+def run_closed_loop(controller: ServoController | SupportMpc, plant: Plant,
                     reference: Callable[[float], float], duration: float, rate_hz: float,
                     push: float | None = None, push_time: float = 0.5,
                     reference_margin: float = 0.01) -> PushRun:
@@ -132,31 +132,33 @@ def run_closed_loop(controller: ServoController | SupportMpc, plant: PlantSimula
     periods = round(duration * rate_hz)
     n = periods * every
     t, p, tilt = np.empty(n), np.empty(n), np.zeros(n)
-    support = config.support_interval
+    support = config.sagittal.support_interval
     pushed = push is None
     i = 0
     r = 0.0
     for k in range(periods):
         now = k * dt
         if not pushed and now >= push_time - 1e-12:
-            plant.push(*hip_push_velocity(config.robot, push))
+            plant.push_joints(0, hip_push_velocity(config.sagittal.robot, push))
             pushed = True
         s = plant.sample()
         r = clamp_reference(reference(now), support, reference_margin)
-        out = controller.step(s.theta1, s.theta2, s.dtheta1, s.dtheta2, s.zmp, r,
-                              dt if k else 0.0)
-        plant.command(out.u1, out.u2, now)
+        (theta1, theta2), (dtheta1, dtheta2) = s.positions[:2], s.velocities[:2]
+        out = controller.step(theta1, theta2, dtheta1, dtheta2, s.zmp[0], r, dt if k else 0.0)
+        plant.command((out.u1, out.u2), now)
         for _ in range(every):
             plant.step()
+            m = plant.measure()
             t[i] = plant.time
-            p[i] = plant.zmp()
-            tilt[i] = getattr(plant, "phi", 0.0)
+            p[i] = m.zmp[0]
+            tilt[i] = m.foot.tilt
             i += 1
-    fallen = bool(getattr(plant, "fallen", False))
+    fallen = plant.fallen
     excursion = float(max(0.0, np.max(p - support[1]), np.max(support[0] - p)))
     last_second = t >= t[-1] - 1.0
     flat = bool(np.all(tilt[last_second] == 0.0))
-    slow = abs(plant.dtheta1) < 0.2 and abs(plant.dtheta2) < 0.2
+    rates = plant.measure().velocities
+    slow = abs(rates[0]) < 0.2 and abs(rates[1]) < 0.2
     recovered = not fallen and flat and slow and abs(p[-1] - r) < 0.005
     counters = getattr(controller, "counters", None)
     return PushRun(t=t, p=p, tilt=tilt, fallen=fallen, recovered=recovered, excursion=excursion,
@@ -175,9 +177,9 @@ def push_run(mode: str, impulse: float, rate_hz: float = 500.0, tipping: bool = 
              config: PlantConfig | None = None, **mpc_options) -> PushRun:
     """A hip push [N·s] (negative: backward) at 0.5 s with p_ref = 0."""
     config = config or plant_config()
-    design = design or two_mass_servo_design(config.robot, rate_hz=rate_hz)
+    design = design or two_mass_servo_design(config.sagittal.robot, rate_hz=rate_hz)
     controller = make_controller(mode, design, config, **mpc_options)
-    plant = TippingPlant(config) if tipping else PlantSimulator(config)
+    plant = make_plant(replace(config, tipping=tipping))
     return run_closed_loop(controller, plant, lambda _t: 0.0, duration, rate_hz,
                            push=impulse)
 
@@ -207,9 +209,9 @@ def reference_run(mode: str, value: float, tipping: bool, rate_hz: float = 500.0
                   duration: float = 5.0, **options) -> PushRun:
     """A step of the reference to ``value`` [m] at t = 0 (clamped as the node does)."""
     config = plant_config()
-    design = two_mass_servo_design(config.robot, rate_hz=rate_hz)
+    design = two_mass_servo_design(config.sagittal.robot, rate_hz=rate_hz)
     controller = make_controller(mode, design, config, **options)
-    plant = TippingPlant(config) if tipping else PlantSimulator(config)
+    plant = make_plant(replace(config, tipping=tipping))
     return run_closed_loop(controller, plant, lambda _t: value, duration, rate_hz)
 
 
@@ -218,29 +220,28 @@ def rigid_body_capture_point_limit(config: PlantConfig | None = None) -> tuple[f
     ``config`` (default: the generated default robot), as :func:`capture_point_limit` but with
     the rigid bodies: J = v⁻¹ ω (x_toe − x_c) forward and v⁻¹ ω (x_c − x_heel) backward, where
     x_c, z_c are the whole model's CoM (foot included) after settling, ω = sqrt(g / z_c), and
-    v the CoM velocity that a 1 N·s hip push gives (``MujocoPlant.push_hip`` through one
+    v the CoM velocity that a 1 N·s hip push gives (``Plant.push_hip`` through one
     physics step, the foot on the floor): the link inertias and the drives' armature make it
     differ from the point masses' 1 / (m1 + m2)."""
     import mujoco
 
-    from zmp_balance.plants.mujoco import MujocoPlant
-
     config = config or plant_config(engine="mujoco")
-    plant = MujocoPlant(config)
-    model, data = plant.model, plant.data
+    plant = make_plant(config)
+    physics = plant.physics
+    model, data = physics.model, physics.data  # type: ignore[attr-defined]
     mujoco.mj_forward(model, data)
     mujoco.mj_subtreeVel(model, data)
-    x_c = float(data.subtree_com[0][0]) - float(plant.origin[0])
+    x_c = float(data.subtree_com[0][0]) - float(physics.origin[0])  # type: ignore[attr-defined]
     z_c = float(data.subtree_com[0][2])
     v0 = float(data.subtree_linvel[0][0])
-    plant.command(0.0, 0.0, plant.time)
-    plant.push_hip(1.0)
+    plant.command((0.0, 0.0), plant.time)
+    plant.push_hip(0, 1.0)
     plant.step()
     mujoco.mj_forward(model, data)
     mujoco.mj_subtreeVel(model, data)
     v = float(data.subtree_linvel[0][0]) - v0
-    omega = math.sqrt(config.robot.g / z_c)
-    heel, toe = config.support_interval
+    omega = math.sqrt(config.sagittal.robot.g / z_c)
+    heel, toe = config.sagittal.support_interval
     return omega * (toe - x_c) / v, omega * (x_c - heel) / v
 
 
@@ -254,10 +255,10 @@ def mujoco_push_run(mode: str, impulse: float, rate_hz: float = 500.0, settle: f
     from zmp_balance.control.reference import ReferenceProfile
 
     config = config or plant_config(engine="mujoco")
-    design = design or two_mass_servo_design(config.robot, rate_hz=rate_hz)
+    design = design or two_mass_servo_design(config.sagittal.robot, rate_hz=rate_hz)
     controller = make_controller(mode, design, config, **mpc_options)
     run = closed_loop(mujoco_factory(config)(), design, ReferenceProfile("constant", value=0.0),
-                      0.5 + settle, rate_hz, config.acceleration_limits,
+                      0.5 + settle, rate_hz, config.sagittal.acceleration_limits,
                       [Push(0.5, hip=impulse)], controller=controller)
     return run, controller
 
@@ -266,13 +267,13 @@ def mujoco_largest_push(mode: str, direction: float, upper: float, rate_hz: floa
                         resolution: float = 1.0, settle: float = 4.0,
                         log: list | None = None, **mpc_options) -> float:
     """As :func:`largest_recovered_push` on the MuJoCo engine (:func:`mujoco_push_run`): a grid
-    scan of hip pushes (``MujocoPlant.push_hip``) at 0.5 s, recovered as
+    scan of hip pushes (``Plant.push_hip``) at 0.5 s, recovered as
     ``rigid_body.recovered`` says (never fell; over the last 0.5 s the CoP within 5 mm of the
     reference 0 and the sole within 0.5 deg of flat), ``settle`` s after."""
     from zmp_balance.analysis.rigid_body import recovered
 
     config = plant_config(engine="mujoco")
-    design = two_mass_servo_design(config.robot, rate_hz=rate_hz)
+    design = two_mass_servo_design(config.sagittal.robot, rate_hz=rate_hz)
     best = 0.0
     impulse = resolution
     while impulse <= upper + 1e-9:
@@ -291,7 +292,7 @@ def mujoco_largest_push(mode: str, direction: float, upper: float, rate_hz: floa
 def evaluate(rate_hz: float = 500.0, resolution: float = 0.5) -> list[dict[str, object]]:
     """Rows of the table in docs/support_constraints.md."""
     config = plant_config()
-    forward, backward = capture_point_limit(config.robot, config.support_interval)
+    forward, backward = capture_point_limit(config.sagittal.robot, config.sagittal.support_interval)
     rows: list[dict[str, object]] = []
     for mode in MODES:
         row: dict[str, object] = {"mode": mode}
@@ -330,9 +331,9 @@ def main(argv: list[str] | None = None) -> int:
                         help="only the push scan on the MuJoCo engine (1 N*s grid)")
     args = parser.parse_args(argv)
     config = plant_config()
-    forward, backward = capture_point_limit(config.robot, config.support_interval)
+    forward, backward = capture_point_limit(config.sagittal.robot, config.sagittal.support_interval)
     print(f"capture-point limit (ankle strategy) of a hip push: forward {forward:.2f} N*s, "
-          f"backward {backward:.2f} N*s (z_com {com_height(config.robot):.4f} m)")
+          f"backward {backward:.2f} N*s (z_com {com_height(config.sagittal.robot):.4f} m)")
     if args.mujoco:
         rigid_fwd, rigid_bwd = rigid_body_capture_point_limit()
         print(f"rigid-body capture-point limit (MuJoCo model, link inertias and armature): "

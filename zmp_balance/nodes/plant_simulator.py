@@ -65,6 +65,7 @@ from zmp_balance.nodes.common import (
     run,
 )
 from zmp_balance.nodes.wire import CdrTemplate
+from zmp_balance.nodes.wire import field_setter as _slot
 from zmp_balance.plants.base import FOOT_POSE, HIP_PUSH, PlantDivergedError
 from zmp_balance.plants.monitor import WARN, PlantMonitor
 from zmp_balance.plants.plant import make_plant
@@ -78,20 +79,6 @@ FOOT_POSE_RATE_HZ = 50.0
 _LEVELS = {0: DiagnosticStatus.OK, 1: DiagnosticStatus.WARN, 2: DiagnosticStatus.ERROR}
 _PUSH_TOPICS = ("push", "push/lateral")
 _HIP_TOPICS = ("push/hip", "push/hip_lateral")
-
-
-def _slot(*path: str | int):
-    """A setter of the message field at ``path`` (attribute names, an index last)."""
-    def set_slot(msg: Any, value: float) -> None:
-        target = msg
-        for part in path[:-1]:
-            target = getattr(target, part)
-        last = path[-1]
-        if isinstance(last, int):
-            target[last] = value
-        else:
-            setattr(target, last, value)
-    return set_slot
 
 
 def _elapsed_clock():

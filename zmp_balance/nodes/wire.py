@@ -16,7 +16,8 @@ import struct
 from collections.abc import Sequence
 from typing import Any
 
-__all__ = ["CdrTemplate", "point_stamped_x", "point_stamped_xy", "wrench_stamped_fields"]
+__all__ = ["CdrTemplate", "field_setter", "point_stamped_x", "point_stamped_xy",
+           "wrench_stamped_fields"]
 
 _CDR_UINT32 = {0: struct.Struct(">I"), 1: struct.Struct("<I")}
 _CDR_FLOAT64 = {0: struct.Struct(">d"), 1: struct.Struct("<d")}
@@ -129,3 +130,19 @@ class CdrTemplate:
         for offset, value in zip(self.offsets, values, strict=True):
             pack(buffer, offset, value)
         return bytes(buffer)
+
+
+def field_setter(*path: str | int):
+    """A setter of the message field at ``path`` (attribute names, an index last), the slots
+    of a :class:`CdrTemplate`: ``field_setter("wrench", "force", "x")``,
+    ``field_setter("position", 0)``."""
+    def set_slot(msg: Any, value: float) -> None:
+        target = msg
+        for part in path[:-1]:
+            target = getattr(target, part)
+        last = path[-1]
+        if isinstance(last, int):
+            target[last] = value
+        else:
+            setattr(target, last, value)
+    return set_slot

@@ -24,6 +24,7 @@ import random
 from collections.abc import Callable, Sequence
 from typing import Any
 
+from zmp_balance.errors import ParameterError
 from zmp_balance.plants.base import FOOT_POSE, HIP_PUSH, Measurement, Physics, PlantSample
 from zmp_balance.plants.drives import Drive, make_drive
 from zmp_balance.plants.options import PlantConfig
@@ -168,20 +169,25 @@ class Plant:
 
 
 def make_plant(config: PlantConfig, start_time: float = 0.0,
-               warn: Callable[[str], Any] | None = None) -> Plant:
+               warn: Callable[[str], Any] | None = None, *, mjcf: str | None = None) -> Plant:
     """The plant ``config`` names: its engine's physics with its drive. MuJoCo is imported only
     for engine mujoco; ``warn``: where MuJoCo's own warnings go (one string each) instead of
-    MUJOCO_LOG.TXT in the working directory. ParameterError (one line) when MuJoCo is missing
-    or its model is invalid; PlantDivergedError when it blows up while settling."""
+    MUJOCO_LOG.TXT in the working directory; ``mjcf``: MJCF text instead of the model file or
+    the generated model (robustness studies). ParameterError (one line) when MuJoCo is
+    missing or its model is invalid; PlantDivergedError when it blows up while settling."""
     initial = [q for plane in config.planes for q in plane.initial_state[:2]]
     if config.engine == "point_mass":
         from zmp_balance.plants.point_mass import PointMassPhysics
 
         return Plant(config, PointMassPhysics(config), make_drive(config, initial, start_time),
                      start_time)
-    from zmp_balance.plants.mujoco import mujoco_physics
-
-    physics = mujoco_physics(config, warn)
+    try:
+        from zmp_balance.plants.mujoco import mujoco_physics
+    except ImportError as error:
+        raise ParameterError("engine", config.engine,
+                             f"needs the mujoco Python package ({error}); pip install mujoco"
+                             ) from None
+    physics = mujoco_physics(config, warn, mjcf)
     drive = make_drive(config, physics.measure().positions, start_time)
     physics.attach(drive)
     return Plant(config, physics, drive, start_time)
