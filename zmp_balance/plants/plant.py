@@ -52,7 +52,10 @@ class Plant:
         self.joint_names = config.joint_names
         self._joints = [plane.joints for plane in config.planes]
         self._position = config.drive.interface == "position"
-        self._single = all(joints.sizes == (1, 1) for joints in self._joints)
+        # One joint per model joint, sign +1, offset 0: the robot joints are the model joints.
+        # A single joint with a sign or an offset still needs the mapping.
+        self._single = all(joints.sizes == (1, 1) and joints.signs == (1.0, 1.0)
+                           and joints.offsets == (0.0, 0.0) for joints in self._joints)
         noise = config.noise
         self._noise = noise
         self._rngs = [random.Random(noise.seed + k) for k in range(len(config.planes))]
