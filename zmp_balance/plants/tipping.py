@@ -119,13 +119,14 @@ class TippingPlane(PointMassPlane):
 
     def step(self, t: float, h: float, drive: Drive) -> None:
         """One physics step of length h: joints by the drive, the foot by the edge moment.
-        (The drive is asked at the end of the step, t + h, as this engine always has.)"""
+        (The acceleration drive is asked at the end of the step, t + h, as this engine always
+        has; a servo at the start of each substep and its midpoint, as the bolted plane.)"""
         if self.fallen:
             return
         n = drive.substeps(h) if drive.midpoint else 1
         hs = h / n
         for i in range(n):
-            self._substep(t + (i + 1) * hs if n == 1 else t + i * hs, hs, drive)
+            self._substep(t + i * hs if drive.midpoint else t + h, hs, drive)
             if self.fallen:
                 return
 
