@@ -13,7 +13,8 @@ import pytest
 from zmp_balance.config import plant_config
 from zmp_balance.control.model import RobotParameters, nonlinear_zmp
 from zmp_balance.control.wrench import zmp_from_wrench
-from zmp_balance.plants.point_mass import PlantSimulator, ground_wrench
+from zmp_balance.plants.plant import make_plant
+from zmp_balance.plants.point_mass import ground_wrench
 
 ROBOT = RobotParameters()  # the paper's m1 = 30, m2 = 40 kg, l1 = 1, l2 = 0.5 m
 
@@ -76,26 +77,48 @@ def test_the_wrench_is_newton_euler_on_finite_differences_of_the_positions():
 
 
 def test_the_sample_carries_the_wrench_in_the_sensor_frame_and_a_standing_foot():
-    plant = PlantSimulator(plant_config({
+    plant = make_plant(plant_config({
         "initial_state": [0.05, -0.1, 0.2, -0.4], "command_timeout": 10.0}))
-    plant.command(3.0, -8.0, 0.0)
+    plant.command([3.0, -8.0], 0.0)
     plant.step()
     sample = plant.sample()
-    fx, fz, ty = ground_wrench(ROBOT, plant.theta1, plant.theta2, plant.dtheta1,
-                               plant.dtheta2, 3.0, -8.0)
+    p = plant.physics.planes[0]
+    fx, fz, ty = ground_wrench(ROBOT, p.theta1, p.theta2, p.dtheta1, p.dtheta2, 3.0, -8.0)
     assert sample.force == (fx, 0.0, fz)
     assert sample.torque == (0.0, ty, 0.0)
-    assert zmp_from_wrench(sample.force, sample.torque)[0] == pytest.approx(sample.zmp,
-                                                                            abs=1e-12)
+    assert zmp_from_wrench(sample.force, sample.torque) == pytest.approx(sample.zmp, abs=1e-12)
     assert sample.foot.in_contact and not sample.foot.fallen
     assert sample.foot.tilt == 0.0 and sample.foot.slip == 0.0
 
 
 def test_with_the_linear_zmp_model_the_wrench_stays_the_physical_one():
     config = {"initial_state": [0.1, 0.2, 0.0, 0.0], "zmp_model": "linear"}
-    plant = PlantSimulator(plant_config(config))
+    plant = make_plant(plant_config(config))
     sample = plant.sample()
     assert sample.force[2] == pytest.approx((ROBOT.m1 + ROBOT.m2) * ROBOT.g)
     nonlinear = nonlinear_zmp(ROBOT, 0.1, 0.2, 0.0, 0.0, 0.0, 0.0)
     assert -sample.torque[1] / sample.force[2] == pytest.approx(nonlinear, abs=1e-12)
-    assert abs(sample.zmp - nonlinear) > 1e-4  # eq. (7) linearises sin θ ≈ θ
+    assert abs(sample.zmp[0] - nonlinear) > 1e-4  # eq. (7) linearises sin θ ≈ θ
+
+
+def test_with_both_planes_the_wrench_is_the_sagittal_one_with_the_lateral_force_and_y():
+    """f = (f_x, −f_p, f_z), τ = (y f_z, τ_y, 0): f_x, f_z, τ_y of the sagittal plane's
+    ground wrench, f_p the lateral plane's horizontal force (p = −y), y = −p_lateral; its
+    CoP is the ZMP (x, y) exactly."""
+    plant = make_plant(plant_config({
+        "planes": ["sagittal", "lateral"], "command_timeout": 10.0,
+        "initial_state": [0.05, -0.1, 0.2, -0.4],
+        "lateral.initial_state": [-0.03, 0.08, -0.1, 0.3]}))
+    u = [3.0, -8.0, -2.0, 5.0]
+    plant.command(u, 0.0)
+    plant.step()
+    sample = plant.sample()
+    sag, lat = plant.physics.planes
+    fx, fz, ty = ground_wrench(ROBOT, *sag.state, u[0], u[1])
+    fp, fz_lateral, tp = ground_wrench(ROBOT, *lat.state, u[2], u[3])
+    p = nonlinear_zmp(ROBOT, *lat.state, u[2], u[3])
+    assert p == pytest.approx(-tp / fz_lateral, rel=1e-12)
+    assert sample.force == (fx, -fp, fz)
+    assert sample.torque == pytest.approx((-p * fz, ty, 0.0), rel=1e-12)
+    assert sample.zmp == pytest.approx((-ty / fz, -p), rel=1e-12)
+    assert zmp_from_wrench(sample.force, sample.torque) == pytest.approx(sample.zmp, abs=1e-12)
