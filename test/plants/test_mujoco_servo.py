@@ -1,6 +1,6 @@
-"""engine mujoco with position / velocity drives (zmp_balance.plants.mujoco_servo): the gains
-from the bandwidth and the hinge inertias worked out by hand, and the hinge torques are the
-drive's law (no computed torque, no model inside)."""
+"""engine mujoco with position / velocity drives (MujocoPhysics x ServoDrive): the gains from
+the bandwidth and the hinge inertias worked out by hand, and the hinge torques are the drive's
+law (no computed torque, no model inside)."""
 
 from __future__ import annotations
 
@@ -14,8 +14,9 @@ pytest.importorskip("mujoco")
 
 from zmp_balance.config import plant_config
 from zmp_balance.errors import ParameterError
-from zmp_balance.plants.mujoco import robot_mjcf
-from zmp_balance.plants.mujoco_servo import MujocoServoPlant
+from zmp_balance.plants.drives import ServoDrive, make_drive
+from zmp_balance.plants.mujoco import MujocoPhysics, mujoco_physics, robot_mjcf
+from zmp_balance.plants.plant import Plant
 
 # The generated robot (robot.* defaults): m1 = 30 kg at l1 = 1 m, m2 = 40 kg at 0.5 m above it,
 # solid spheres of radii 0.1 and 0.15 m, rotor armature 0.2 and 0.1 kg m² (plants/mujoco.py).
@@ -24,7 +25,7 @@ WAIST_INERTIA = 40 * 0.5**2 + 0.4 * 40 * 0.15**2 + 0.1
 
 
 def make(interface: str, bandwidth: float = 2.0, heavy_foot: bool = False,
-         **extra) -> MujocoServoPlant:
+         **extra) -> Plant:
     config = plant_config({"engine": "mujoco", "command_interface": interface,
                                           "servo.bandwidth_hz": [bandwidth, bandwidth],
                                           "command_timeout": 10.0, **extra})
@@ -35,20 +36,34 @@ def make(interface: str, bandwidth: float = 2.0, heavy_foot: bool = False,
         inertia = tail.split('diaginertia="', 1)[1].split('"', 1)[0]
         heavy = " ".join(repr(5000 * float(x)) for x in inertia.split())
         mjcf = head + 'mass="1000.0"' + tail.replace(inertia, heavy, 1)
-    return MujocoServoPlant(config, config.servo, mjcf=mjcf)
+    physics = mujoco_physics(config, mjcf=mjcf)  # as make_plant, with the MJCF text
+    drive = make_drive(config, physics.measure().positions)
+    assert isinstance(drive, ServoDrive)
+    physics.attach(drive)
+    return Plant(config, physics, drive)
+
+
+def physics(plant: Plant) -> MujocoPhysics:
+    assert isinstance(plant.physics, MujocoPhysics)
+    return plant.physics
+
+
+def state(plant: Plant) -> tuple[float, float, float, float]:
+    m = plant.measure()
+    return (*m.positions, *m.velocities)  # type: ignore[return-value]
 
 
 def test_gains_come_from_the_bandwidth_and_the_hinge_inertia():
-    plant = make("position", 2.0)
+    plant = physics(make("position", 2.0))
     omega = 2.0 * math.pi * 2.0
     assert plant.inertia == pytest.approx((ANKLE_INERTIA, WAIST_INERTIA), rel=1e-9)
     assert plant.kp == pytest.approx((ANKLE_INERTIA * omega**2, WAIST_INERTIA * omega**2))
     assert plant.kd == pytest.approx((1.4 * omega * ANKLE_INERTIA, 1.4 * omega * WAIST_INERTIA))
-    velocity = make("velocity", 10.0)
+    velocity = physics(make("velocity", 10.0))
     assert velocity.kd == pytest.approx((ANKLE_INERTIA * 20 * math.pi,
                                          WAIST_INERTIA * 20 * math.pi))
-    given = make("position", 2.0, **{"mujoco.servo_kp": [1000.0, 0.0],
-                                     "mujoco.servo_kd": [0.0, 50.0]})
+    given = physics(make("position", 2.0, **{"mujoco.servo_kp": [1000.0, 0.0],
+                                             "mujoco.servo_kd": [0.0, 50.0]}))
     assert given.kp[0] == 1000.0 and given.kd[1] == 50.0
     assert given.kp[1] == pytest.approx(WAIST_INERTIA * omega**2)
 
@@ -58,27 +73,28 @@ def test_hinge_torques_are_the_drive_law(interface):
     """The drive's law with its damping term implicit: −k_d θ̇ at the END of each step (the
     start decides saturation, then the limit without damping)."""
     plant = make(interface)
+    engine = physics(plant)
     target = (0.01, -0.02) if interface == "position" else (0.05, -0.1)
-    plant.command(*target, plant.time)  # hold interpolation over the first arrival
+    plant.command(target, plant.time)  # the first arrival: no interpolation
     saturated = 0
     for _ in range(20):
-        theta1, theta2, dtheta1, dtheta2 = plant.state()
+        theta1, theta2, dtheta1, dtheta2 = state(plant)
         plant.step()
-        theta, rate, after = (theta1, theta2), (dtheta1, dtheta2), plant.state()[2:]
+        theta, rate, after = (theta1, theta2), (dtheta1, dtheta2), state(plant)[2:]
         for j in range(2):
-            spring = plant.kp[j] * (target[j] - theta[j]) if interface == "position" \
-                else plant.kd[j] * target[j]
+            spring = engine.kp[j] * (target[j] - theta[j]) if interface == "position" \
+                else engine.kd[j] * target[j]
             limit = plant.config.mujoco.torque_limits[j]
-            start = spring - plant.kd[j] * rate[j]
+            start = spring - engine.kd[j] * rate[j]
             if abs(start) > limit:
                 saturated += 1
                 want = math.copysign(limit, start)
             else:
-                want = spring - plant.kd[j] * after[j]
-            assert plant.tau[j] == pytest.approx(want, rel=1e-9, abs=1e-9)
-            assert abs(plant.tau[j]) <= limit * (1 + 1e-9) + plant.kd[j] * 1e-6
+                want = spring - engine.kd[j] * after[j]
+            assert engine.tau[j] == pytest.approx(want, rel=1e-9, abs=1e-9)
+            assert abs(engine.tau[j]) <= limit * (1 + 1e-9) + engine.kd[j] * 1e-6
     assert saturated < 40
-    assert plant.commands == 1 and not plant.command(math.nan, 0.0, plant.time)
+    assert plant.drive.commands == 1 and not plant.command([math.nan, 0.0], plant.time)
 
 
 # The two-link robot's mass matrix at θ = 0 worked out by hand (foot held by the floor):
@@ -143,16 +159,16 @@ def test_a_setpoint_step_follows_the_drive_bandwidth(interface, bandwidth):
     scale = 20.0 / bandwidth
     step = np.array([5e-5, -8e-5]) * scale**2 if interface == "position" \
         else np.array([5e-3, -8e-3]) * scale
-    start = np.array(plant.state()[:2] if interface == "position" else plant.state()[2:])
-    plant.command(*(start + step), plant.time)
-    omega, zeta = 2 * math.pi * bandwidth, plant.servo.damping_ratio
+    start = np.array(state(plant)[:2] if interface == "position" else state(plant)[2:])
+    plant.command(list(start + step), plant.time)
+    omega, zeta = 2 * math.pi * bandwidth, plant.config.drive.damping_ratio
     n = round(6 / omega / plant.h)  # six time constants
     got = []
     for _ in range(n):
         plant.step()
-        state = np.array(plant.state())
-        got.append((state[:2] if interface == "position" else state[2:]) - start)
-        assert max(abs(t) for t in plant.tau) < 200.0  # far from the limits: linear
+        now = np.array(state(plant))
+        got.append((now[:2] if interface == "position" else now[2:]) - start)
+        assert max(abs(t) for t in physics(plant).tau) < 200.0  # far from the limits: linear
     got = np.array(got)
     stepped = stepped_response(interface, omega, zeta, step, plant.h, n)
     assert np.max(np.abs(got - stepped), axis=0) / np.abs(step) == pytest.approx(
@@ -168,18 +184,19 @@ def test_the_drives_hold_the_light_foot_flat():
     no chatter (explicit damping grew x2 a step against the foot and fell within 1 s)."""
     for interface, step in (("position", (1e-4, -1e-4)), ("velocity", (5e-3, -5e-3))):
         plant = make(interface, 20.0)
-        tilt0 = plant.foot_state().tilt
-        start = plant.state()
+        engine = physics(plant)
+        tilt0 = engine.foot_state().tilt
+        start = state(plant)
         if interface == "position":
-            plant.command(start[0] + step[0], start[1] + step[1], plant.time)
+            plant.command([start[0] + step[0], start[1] + step[1]], plant.time)
         else:
-            plant.command(*step, plant.time)
+            plant.command(list(step), plant.time)
         rates = []
         for _ in range(1000):
             plant.step()
-            rates.append(plant.state()[2:])
-            assert max(abs(t) for t in plant.tau) < 0.5 * min(plant.config.mujoco.torque_limits)
-        assert abs(plant.foot_state().tilt - tilt0) < 1e-5  # rad
+            rates.append(state(plant)[2:])
+            assert max(abs(t) for t in engine.tau) < 0.5 * min(plant.config.mujoco.torque_limits)
+        assert abs(engine.foot_state().tilt - tilt0) < 1e-5  # rad
         assert not plant.fallen
         # No period-2 chatter: the rate never reverses by more than the step from one physics
         # step to the next.
