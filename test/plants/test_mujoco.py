@@ -685,3 +685,48 @@ def test_computed_torque_through_the_contacts_gives_the_command_foot_fixed_only_
     for plant in (contacts, fixed):
         s = plant.sample()
         assert s.foot.in_contact and s.foot.tilt < 2e-4 and not plant.fallen
+
+
+@pytest.mark.parametrize("interface", ["acceleration", "position"])
+def test_a_hinge_with_a_sign_and_an_offset_is_the_model_joint_turned_back(tmp_path, interface):
+    """The generated robot in a file with the ankle hinge's axis flipped (q = −θ1: sign −1)
+    and the waist hinge's zero moved (ref 0.1: q = 0.1 + θ2, offset 0.1): with joint_signs
+    [−1, 1] and joint_offsets [0, 0.1] it is the same robot, so the same motion, and the joint
+    states are the hinges' own angles, q = q0 + s θ."""
+    text = robot_mjcf(config())
+    flipped = text.replace('<joint name="ankle_pitch" type="hinge" axis="0 1 0"',
+                           '<joint name="ankle_pitch" type="hinge" axis="0 -1 0"')
+    flipped = flipped.replace('<joint name="waist_pitch" type="hinge" axis="0 1 0" '
+                              'range="-1.5 1.5"', '<joint name="waist_pitch" type="hinge" '
+                              'axis="0 1 0" range="-1.4 1.6" ref="0.1"')
+    assert flipped.count('axis="0 -1 0"') == 1 and flipped.count('ref="0.1"') == 1
+    path = tmp_path / "flipped.xml"
+    path.write_text(flipped)
+    common = {"initial_state": [0.02, -0.03, 0.1, -0.2], "command_interface": interface}
+    plain = make(**common)
+    mapped = make(**common, **{"mujoco.model_file": str(path), "joint_signs": [-1, 1],
+                               "joint_offsets": [0.0, 0.1]})
+    hinges = physics(mapped)._ix.qpos
+    for k in range(300):
+        if interface == "acceleration":
+            u = [0.5 * math.sin(4e-3 * k), -math.sin(3e-3 * k)]
+            # The same model-joint command sent as the robot's joints: −u1 on the flipped ankle.
+            commands = (u, [-u[0], u[1]])
+        else:
+            r = [0.02 + 0.01 * math.sin(5e-3 * k), -0.03 + 0.02 * math.sin(4e-3 * k)]
+            commands = (r, [-r[0], 0.1 + r[1]])  # q = q0 + s θ
+        for plant, command in zip((plain, mapped), commands, strict=True):
+            plant.command(command, plant.time)
+            plant.step()
+        a, b = plain.sample(), mapped.sample()
+        assert b.positions == pytest.approx(a.positions, abs=1e-9)
+        assert b.velocities == pytest.approx(a.velocities, abs=1e-9)
+        assert b.zmp == pytest.approx(a.zmp, abs=1e-9)
+    positions, velocities = mapped.joint_states(mapped.sample())
+    q = physics(mapped).data.qpos
+    assert positions == pytest.approx([q[hinges[0]], q[hinges[1]]], abs=1e-15)
+    theta = plain.measure()
+    assert positions == pytest.approx([-theta.positions[0], 0.1 + theta.positions[1]],
+                                      abs=1e-9)
+    assert velocities == pytest.approx([-theta.velocities[0], theta.velocities[1]], abs=1e-9)
+    assert abs(theta.positions[0] - 0.02) > 1e-3  # it moved
