@@ -74,7 +74,7 @@
     command_timeout: 0.2        # no command for this long -> joints brought to rest [s]
     timeout_damping: 4.0        # rest command ddtheta = -timeout_damping * dtheta [1/s]
     push:
-      impulse: [0.2, 0.0]       # velocity impulse of the ~/push service [rad/s]
+      impulse: [0.1, 0.0]       # velocity impulse of the ~/push service [rad/s]
     frame_id: base_footprint    # frame of zmp/measured
     noise:
       seed: 0                   # sensor noise seed

@@ -202,13 +202,13 @@ def test_push_service_and_topic_move_the_plant_and_raise_the_edge_flag(launcher,
     response = observer.call(Trigger, "plant_simulator/push", Trigger.Request(),
                              processes=[plant])
     assert response.success, response.message
-    pushed = states.wait_for(lambda items: abs(items[-1][1].velocity[0]) > 0.1,
+    pushed = states.wait_for(lambda items: abs(items[-1][1].velocity[0]) > 0.05,
                              processes=[plant], what="the pushed velocity")
     peak = max(m.velocity[0] for _, m in pushed)
-    # push.impulse is [0.2, 0.0]; damping (4/s) has taken at most a few ms off it.
-    assert 0.18 < peak <= 0.2 + 1e-9
+    # push.impulse is [0.1, 0.0]; damping (4/s) has taken at most a few ms off it.
+    assert 0.09 < peak <= 0.1 + 1e-9
     # The timeout damping then brings the joint to rest: θ̇1 decays like exp(-4 t).
-    rested = states.wait_for(lambda items: abs(items[-1][1].velocity[0]) < 0.01,
+    rested = states.wait_for(lambda items: abs(items[-1][1].velocity[0]) < 0.005,
                              timeout=5.0, processes=[plant])
     assert abs(rested[-1][1].velocity[1]) < 1e-9  # the push was on the ankle only
 

@@ -273,11 +273,11 @@ def test_plant_runtime_push_impulse_is_checked(launcher, observer):
     for name, value in (("physics_rate_hz", 10.0), ("robot.m1", 1.0)):
         result = observer.set_parameters("plant_simulator", {name: value}, processes=live)[0]
         assert not result.successful and "read-only" in result.reason, result.reason
-    result = observer.set_parameters("plant_simulator", {"push.impulse": [0.1, 0.0]},
+    result = observer.set_parameters("plant_simulator", {"push.impulse": [0.15, 0.0]},
                                      processes=live)[0]
     assert result.successful, result.reason
     assert observer.get_parameters("plant_simulator", ["push.impulse"], processes=live) == {
-        "push.impulse": [0.1, 0.0]}
+        "push.impulse": [0.15, 0.0]}
 
 
 # -- eq. (12): what can reach the Q − S R⁻¹ Sᵀ ≥ 0 check ---------------------------------------

@@ -76,6 +76,15 @@ def rate(values: Mapping[str, Any], name: str) -> float:
     return number
 
 
+def at_most(values: Mapping[str, Any], name: str, number: float) -> float:
+    """``number`` (``name``'s parsed value), within its spec's ceiling (with the reason)."""
+    spec = SCHEMA_BY_NAME[name]
+    if spec.max_value is not None and number > spec.max_value:
+        raise ParameterError(name, values[name], f"must be <= {spec.max_value:g}: "
+                                                 f"{spec.max_reason}")
+    return number
+
+
 def choice(values: Mapping[str, Any], name: str) -> str:
     """One of the spec's choices."""
     value = values[name]
@@ -547,8 +556,8 @@ def plant_config(values: Mapping[str, Any]) -> PlantConfig:
         drive=DriveOptions(
             interface=choice(v, "command_interface"), bandwidth_hz=bandwidth,
             damping_ratio=zeta, interpolation=choice(v, "servo.interpolation"),
-            interpolation_period=non_negative("servo.interpolation_period",
-                                              v["servo.interpolation_period"]),
+            interpolation_period=at_most(v, "servo.interpolation_period", non_negative(
+                "servo.interpolation_period", v["servo.interpolation_period"])),
             max_interpolation_time=float(SCHEMA_BY_NAME["servo.interpolation_period"].max_value)),
         frame_id=frame_name(v, "frame_id"),
         wrench_frame_id=frame_name(v, "wrench_frame_id"),

@@ -185,8 +185,9 @@ _PLANE: tuple[ParamSpec, ...] = (
           (CONTROLLER, PLANT)),
     _spec("initial_state", [0.0, 0.0, 0.0, 0.0],
           "Initial [theta1, theta2, dtheta1, dtheta2] [rad, rad/s]", (PLANT,)),
-    _spec("push.impulse", [0.2, 0.0],
-          "Velocity impulse [d dtheta1, d dtheta2] in rad/s that the ~/push service applies",
+    _spec("push.impulse", [0.1, 0.0],
+          "Velocity impulse [d dtheta1, d dtheta2] in rad/s that the ~/push service applies "
+          "(the default: a push every engine's default robot recovers)",
           (PLANT,), live=(PLANT,)),
     _spec("mpc.joint_bounds", [-0.3, 0.3, -0.7, 0.5],
           "balance_mode mpc: [theta1_min, theta1_max, theta2_min, theta2_max] [rad] the "
@@ -208,8 +209,9 @@ _LATERAL: dict[str, tuple[Any, str]] = {
     "support_interval": ([-0.05, 0.05],
                          "Foot support interval along y [min y, max y] in m, in frame_id (a "
                          "left foot: [inner edge, outer edge])"),
-    "push.impulse": ([0.1, 0.0], "Velocity impulse [d dtheta1, d dtheta2] in rad/s of the "
-                                 "~/push_lateral service"),
+    "push.impulse": ([0.02, 0.0], "Velocity impulse [d dtheta1, d dtheta2] in rad/s of the "
+                                  "~/push_lateral service (the default: one the narrow "
+                                  "default foot recovers in roll)"),
     "mpc.joint_bounds": ([-0.3, 0.3, -0.5, 0.5],
                          "balance_mode mpc: [theta1_min, theta1_max, theta2_min, theta2_max] "
                          "[rad] of the roll joints the prediction keeps"),

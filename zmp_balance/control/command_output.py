@@ -157,6 +157,9 @@ class CommandOutput:
         # A position command also holds the posture joints where they stand; a zero
         # acceleration or velocity would not hold them (they stay with the robot's own drives).
         self._posture = list(config.posture.positions) if self._position else []
+        self._identity = [joints.identity for joints in self._joints]
+        # An acceleration command on joints that are the model's own goes out as it is.
+        self._passthrough = self.interface == "acceleration" and all(self._identity)
         self.size = len(config.joint_names)
 
     @property
@@ -171,13 +174,17 @@ class CommandOutput:
                ) -> list[float]:
         """The values to publish for ``command`` ([θ̈1, θ̈2] plane by plane), the supervisor's
         output of this tick."""
+        if self._passthrough:
+            return list(command)
         data: list[float] = []
-        for k, (output, sup, joints) in enumerate(zip(self.planes, supervisor.planes,
-                                                      self._joints, strict=True)):
+        for k, (output, sup) in enumerate(zip(self.planes, supervisor.planes, strict=True)):
             values = output.output(command[2 * k], command[2 * k + 1], sup, now)
-            data.extend(joints.fan_out(values, self._position))
+            if self._identity[k]:
+                data += values
+            else:
+                data += self._joints[k].fan_out(values, self._position)
         if self._posture:
-            data.extend(self._posture)
+            data += self._posture
         return data
 
     def diagnostics(self) -> dict[str, str]:

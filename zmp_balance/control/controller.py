@@ -129,11 +129,10 @@ class MpcLaws:
         self.mpc = mpc
         self.controllers = list(mpc.planes)
 
-    def step(self, inputs: Sequence[tuple[float, float, float, float, float, float]],
-             dts: Sequence[float]) -> list:
-        return self.mpc.step_planes([values[:4] for values in inputs],
-                                    [values[4] for values in inputs],
-                                    [values[5] for values in inputs], dts[0])
+    def step(self, planes: Sequence[PlaneSupervisor]) -> list:
+        return self.mpc.step_planes([(s.theta1, s.theta2, s.dtheta1, s.dtheta2) for s in planes],
+                                    [s.zmp for s in planes], [s.reference for s in planes],
+                                    planes[0].dt)
 
 
 def format_gain(design: LqDesign) -> str:

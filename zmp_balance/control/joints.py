@@ -89,6 +89,11 @@ class PlaneJoints:
         return self.theta1.offsets + self.theta2.offsets
 
     @property
+    def identity(self) -> bool:
+        """One joint per model joint, sign +1, offset 0: the robot's values are the model's."""
+        return self.sizes == (1, 1) and self.signs == (1.0, 1.0) and self.offsets == (0.0, 0.0)
+
+    @property
     def sizes(self) -> tuple[int, int]:
         return len(self.theta1.names), len(self.theta2.names)
 

@@ -62,7 +62,7 @@ from enum import StrEnum
 from typing import Any
 
 from zmp_balance.control.joints import PlaneJoints
-from zmp_balance.control.law import ControlOutput, ServoController, rest_command
+from zmp_balance.control.law import ControlOutput, rest_command
 from zmp_balance.control.options import (
     ControllerConfig,
     PlaneConfig,
@@ -124,13 +124,14 @@ class JointStateReader:
     """θ1, θ2, θ̇1, θ̇2 of a plane's joints (control/joints.py) from a JointState's
     name/position/velocity lists."""
 
-    __slots__ = ("_indices", "_key", "joint_names", "joints", "last_detail")
+    __slots__ = ("_indices", "_key", "_pair", "joint_names", "joints", "last_detail")
 
     def __init__(self, joints: PlaneJoints) -> None:
         self.joints = joints
         self.joint_names = joints.names
         self._key: list[str] | None = None
         self._indices: tuple[tuple[tuple[int, float, float], ...], ...] = ()
+        self._pair: tuple[int, float, float, int, float, float] | None = None
         self.last_detail = ""
 
     def read(self, names: Sequence[str], positions: Sequence[float],
@@ -154,7 +155,9 @@ class JointStateReader:
                 self.last_detail = f"joint(s) {missing} not in {list(names)}"
                 return Rejection.MISSING_JOINT
             self._key, self._indices = list(names), indices
-        if len(self._indices[0]) == 1 and len(self._indices[1]) == 1:
+            self._pair = (*indices[0][0], *indices[1][0]) if len(indices[0]) == 1 \
+                and len(indices[1]) == 1 else None
+        if self._pair is not None:
             return self._read_pair(positions, velocities)
         finite = in_range = True
         for group in self._indices:
@@ -200,8 +203,7 @@ class JointStateReader:
     def _read_pair(self, positions: Sequence[float], velocities: Sequence[float]
                    ) -> tuple[float, float, float, float, float] | Rejection:
         """:meth:`read` for one joint per model joint (the hot path of most robots)."""
-        (i1, s1, o1), = self._indices[0]
-        (i2, s2, o2), = self._indices[1]
+        i1, s1, o1, i2, s2, o2 = self._pair  # type: ignore[misc]
         q1, q2, w1, w2 = positions[i1], positions[i2], velocities[i1], velocities[i2]
         if not (math.isfinite(q1) and math.isfinite(q2) and math.isfinite(w1)
                 and math.isfinite(w2)):
@@ -315,11 +317,13 @@ class PlaneLaws:
     def __init__(self, controllers: Sequence[Any]) -> None:
         self.controllers = list(controllers)
 
-    def step(self, inputs: Sequence[tuple[float, float, float, float, float, float]],
-             dts: Sequence[float]) -> list[ControlOutput]:
-        """Each plane's (θ1, θ2, θ̇1, θ̇2, p, p_ref) over its elapsed dt."""
-        return [controller.step(*values, dt)
-                for controller, values, dt in zip(self.controllers, inputs, dts, strict=True)]
+    def step(self, planes: Sequence[PlaneSupervisor]) -> list[ControlOutput]:
+        """Each plane's law on its (θ1, θ2, θ̇1, θ̇2, p, p_ref) over its elapsed dt."""
+        out = []
+        for controller, s in zip(self.controllers, planes, strict=True):
+            out.append(controller.step(s.theta1, s.theta2, s.dtheta1, s.dtheta2, s.zmp,
+                                       s.reference, s.dt))
+        return out
 
 
 class PlaneSupervisor:
@@ -345,7 +349,8 @@ class PlaneSupervisor:
         self._v1 = self._v2 = 0.0  # dead-reckoned θ̇ for the rest command
         self._resume_start = 0.0
         self._resume_from = (0.0, 0.0)
-        self._dt = 0.0
+        self.dt = 0.0
+        """The elapsed time [s] of the period being ticked (from the last tick)."""
 
     @property
     def name(self) -> str:
@@ -357,6 +362,7 @@ class PlaneSupervisor:
             raise ValueError("the joints of a plane cannot change at run time")
         self.plane = plane
         self.sign = plane.sign
+        self.axis = plane.axis
         self.limits = plane.acceleration_limits
         self.timeout = options.state_timeout
         self.damping = options.safe_mode_damping
@@ -425,7 +431,7 @@ class PlaneSupervisor:
 
     def prepare(self, now: float, stale: bool) -> bool:
         """Start the period: modes, dead reckoning, the rest command when ``stale``. True when
-        the law is to run (then :meth:`law_input` and the elapsed ``dt``)."""
+        the law is to run on :attr:`theta1` … :attr:`zmp` over the elapsed :attr:`dt`."""
         mode = self.mode
         if mode is Mode.WAITING:
             if self.reference is None:
@@ -436,7 +442,7 @@ class PlaneSupervisor:
         dt = now - previous
         if dt < 0.0:
             dt = 0.0
-        self._dt = dt
+        self.dt = dt
         self.last_tick = now
         # Dead-reckon θ̇ with the command in force since the later of the last tick and the
         # last joint state (which resets the estimate to the measurement).
@@ -456,10 +462,6 @@ class PlaneSupervisor:
             self.controller.match_command(self.theta1, self.theta2, self.dtheta1,
                                           self.dtheta2, *self.last_command)
         return True
-
-    def law_input(self) -> tuple[float, float, float, float, float, float]:
-        return (self.theta1, self.theta2, self.dtheta1, self.dtheta2, self.zmp,
-                self.reference)  # type: ignore[return-value]
 
     def complete(self, now: float, out: ControlOutput | None) -> tuple[float, float]:
         """End the period with the law's output (None: stale, the rest command)."""
@@ -509,6 +511,7 @@ class Supervisor:
                             for plane, controller in zip(config.planes, controllers,
                                                          strict=True))
         self.sagittal = self.planes[0]
+        self._rest: list[ControlOutput | None] = [None] * len(self.planes)
         self.wrench_counters = WrenchCounters()
         self.zmp_xy = (math.nan, math.nan)
         self.in_contact = True  # False while the wrenches say that no foot is on the floor
@@ -567,7 +570,7 @@ class Supervisor:
         self.zmp_xy = (x, y)
         rejected = None
         for supervisor in self.planes:
-            p = supervisor.sign * (x, y)[supervisor.plane.axis]
+            p = supervisor.sign * (y if supervisor.axis else x)
             rejection = supervisor.on_zmp(p, now)
             if rejection is not None and rejected is None:
                 rejected = (supervisor, rejection)
@@ -660,20 +663,10 @@ class Supervisor:
             if supervisor.stale(now):
                 stale = True
                 break
-        runs = [supervisor.prepare(now, stale) for supervisor in planes]
-        if stale:
-            outs: Sequence[ControlOutput | None] = [None] * len(planes)
-        else:
-            assert all(runs)
-            outs = self.law.step([supervisor.law_input() for supervisor in planes],
-                                 [supervisor._dt for supervisor in planes])
+        for supervisor in planes:
+            supervisor.prepare(now, stale)
+        outs = self._rest if stale else self.law.step(planes)
         command: list[float] = []
         for supervisor, out in zip(planes, outs, strict=True):
-            command.extend(supervisor.complete(now, out))
+            command += supervisor.complete(now, out)
         return command
-
-
-def servo_laws(config: ControllerConfig, gains: Sequence[Any]) -> PlaneLaws:
-    """The LQ servo of each plane with gain ``gains[i]`` and the plane's limits."""
-    return PlaneLaws([ServoController(gain, plane.acceleration_limits)
-                      for gain, plane in zip(gains, config.planes, strict=True)])

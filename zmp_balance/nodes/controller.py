@@ -205,7 +205,11 @@ class ControllerNode(Node):
         core = self._core
         level, message, values = core.diagnostics(self._now())
         for log_level, line in core.take_log():
-            (self.get_logger().error if log_level == ERROR else self.get_logger().info)(line)
+            # One call site per severity: rclpy refuses a site whose severity changes.
+            if log_level == ERROR:
+                self.get_logger().error(line)
+            else:
+                self.get_logger().info(line)
         status = DiagnosticStatus(level=_LEVELS[level],
                                   name=f"{self.get_name()}: ZMP balance controller",
                                   message=message, hardware_id=self.get_fully_qualified_name(),

@@ -284,8 +284,11 @@ class PlantSimulatorNode(Node):
             return
         edge_before = monitor.edge
         for level, line in monitor.update(sample):
-            log = self.get_logger()
-            (log.warning if level >= WARN else log.info)(line)
+            # One call site per severity: rclpy refuses a site whose severity changes.
+            if level >= WARN:
+                self.get_logger().warning(line)
+            else:
+                self.get_logger().info(line)
         if monitor.fallen:
             self._fallen_pub.publish(Bool(data=True))  # after the log: the log is never late
             self._publish_diagnostics()
@@ -344,3 +347,7 @@ def main(args: list[str] | None = None) -> int:
     status = run(PlantSimulatorNode, PLANT, args)
     return 1 if _DIVERGED.is_set() and status == 0 else status
 
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

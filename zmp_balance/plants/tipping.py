@@ -1,7 +1,7 @@
 """A point-mass plane whose foot tips (ROS-free): tests see a fall without MuJoCo.
 
 :class:`TippingPlane` is a plane of the point-mass physics
-(:class:`~zmp_balance.plants.point_mass.PointMassPlane`, θ̈ from the drive at the physics rate)
+(:class:`~zmp_balance.plants.planar.PointMassPlane`, θ̈ from the drive at the physics rate)
 with a foot that is not bolted down. The model, in the plane's coordinate p (x forward for the
 sagittal plane; p = −y for the lateral one, whose foot tips about its inner or outer edge: both
 planes decoupled, as the point-mass physics is):
@@ -40,7 +40,7 @@ from zmp_balance.control.model import hip_push_velocity, nonlinear_zmp
 from zmp_balance.plants.base import FootState
 from zmp_balance.plants.drives import Drive
 from zmp_balance.plants.options import PlantPlane
-from zmp_balance.plants.point_mass import PointMassPlane
+from zmp_balance.plants.planar import PointMassPlane
 
 __all__ = ["DEFAULT_FALL_TILT", "TippingPlane", "edge_moment"]
 
