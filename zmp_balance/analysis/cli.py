@@ -13,6 +13,8 @@ Subcommands (each takes ``--json``: one JSON object on stdout and nothing else):
               [--lateral-ankle J[,J] --lateral-waist J[,J]] [--stance single|double]
               [--foot left|right|BODY | --feet BODY[,BODY]] [--posture J=ANGLE,...]
               [--keyframe NAME] [--sole PATTERN,...]
+    identify  --input FILE.mcap|FILE.csv --interface position|velocity [--joints J,J,...]
+              [--command-topic TOPIC] [--params FILE] [--setpoint linear|hold]
 
 ``--params FILE`` reads the controller's ROS 2 parameter YAML (``controller: ros__parameters:``
 or ``/**:``). Bad input (missing file, unknown key, bad value, bad argument) exits with status 2
@@ -575,6 +577,81 @@ def _cmd_fit(args) -> dict:
 
 
 # --------------------------------------------------------------------------------------------
+# identify
+
+
+def _joint_list(text: str) -> tuple[str, ...]:
+    names = tuple(part.strip() for part in text.split(","))
+    if not names or not all(names):
+        raise argparse.ArgumentTypeError(f"{text!r}: give joint names separated by commas, "
+                                         f"e.g. ankle_pitch,waist_pitch")
+    if len(set(names)) != len(names):
+        raise argparse.ArgumentTypeError(f"{text!r}: a joint is named twice")
+    return names
+
+
+def _model_joints(args: argparse.Namespace) -> tuple[tuple[str, ...] | None, dict[str, str]]:
+    """The commanded joints (None: from the recording) and which drive the model's ankle and
+    waist: from --params (every plane's theta1 group: ankle, theta2 group: waist), else the
+    command's two entries in joint_names order [ankle, waist]."""
+    if args.params is None:
+        return args.joints, {}
+    config = _config(args.params)
+    groups: dict[str, str] = {}
+    for plane in config.planes:
+        for group, names in (("ankle", plane.joints.theta1.names),
+                             ("waist", plane.joints.theta2.names)):
+            groups.update(dict.fromkeys(names, group))
+    names = args.joints if args.joints is not None else config.joint_names
+    unknown = [n for n in names if n not in groups]
+    if unknown:
+        raise ValueError(f"--joints {','.join(names)!r}: {', '.join(unknown)} in no joint group "
+                         f"of --params '{args.params}' (its joint_names: "
+                         f"{', '.join(config.joint_names)})")
+    return tuple(names), groups
+
+
+def _cmd_identify(args: argparse.Namespace) -> dict[str, Any]:
+    import shlex
+
+    from zmp_balance.analysis.drive_log import read_drive_log
+    from zmp_balance.analysis.identify import IdentificationError, identify, servo_yaml
+
+    joints, groups = _model_joints(args)
+    log = read_drive_log(args.input, args.interface, joints, args.command_topic)
+    if groups:
+        model_joints = [groups[name] for name in log.names]
+    elif len(log.names) == 2:
+        model_joints = ["ankle", "waist"]
+    else:
+        raise ValueError(f"--params: not given, and the command has {len(log.names)} joints "
+                         f"({', '.join(log.names)}): which drive the ankle and which the waist? "
+                         f"give the controller's parameter file (joint_names, joint_groups)")
+    for group in ("ankle", "waist"):
+        if group not in model_joints:
+            raise ValueError(f"--joints {','.join(log.names)!r}: none drives the {group} "
+                             f"(servo.bandwidth_hz needs both)")
+    try:
+        result = identify(log, args.interface, model_joints, args.setpoint)
+    except IdentificationError as error:
+        raise IdentificationError(f"--input '{args.input}': {error}") from None
+    if not args.json:
+        words = ["zmp_analysis identify", f"--input {shlex.quote(args.input)}",
+                 f"--interface {args.interface}"]
+        for option, value in (("--joints", ",".join(args.joints) if args.joints else None),
+                              ("--command-topic", args.command_topic),
+                              ("--params", args.params)):
+            if value is not None:
+                words.append(f"{option} {shlex.quote(value)}")
+        if args.setpoint != "linear":
+            words.append(f"--setpoint {args.setpoint}")
+        sys.stdout.write(servo_yaml(result, " ".join(words)))
+        for warning in result.servo.warnings:
+            sys.stderr.write(f"{PROG} identify: warning: {warning}\n")
+    return result.as_dict()
+
+
+# --------------------------------------------------------------------------------------------
 # Entry point
 
 
@@ -687,6 +764,31 @@ def _parser() -> _Parser:
                         "(default: their collision geoms within 2 mm of the foot's lowest "
                         "point); repeatable")
     p.set_defaults(handler=_cmd_fit)
+
+    p = sub.add_parser("identify", parents=[common],
+                       help="the joint drives' bandwidth, damping, delay and offset from a "
+                            "recording of their setpoints and joint states, as the "
+                            "controller's servo.* parameter YAML (docs/command_interfaces.md)")
+    p.add_argument("--input", required=True, metavar="FILE.mcap|FILE.csv",
+                   help="MCAP (a ros2 bag, or its directory) with /joint_states and the "
+                        "command topic, or CSV: t, then per joint <joint>.position, "
+                        "<joint>.velocity, <joint>.command")
+    p.add_argument("--interface", required=True, choices=("position", "velocity"),
+                   help="the drives' setpoints: positions [rad] or velocities [rad/s]")
+    p.add_argument("--joints", type=_joint_list, metavar="J,J,...",
+                   help="the commanded joints, in the command's order (default: --params' "
+                        "joint_names, else the joint states' names; CSV: its .command columns)")
+    p.add_argument("--command-topic", metavar="TOPIC",
+                   help="MCAP: the command's topic (std_msgs/Float64MultiArray; default "
+                        "/joint_position_command or /joint_velocity_command)")
+    p.add_argument("--params", metavar="FILE",
+                   help="the controller's parameter YAML: its joint_names and joint_groups "
+                        "say which joints drive the ankle and the waist (needed for more "
+                        "than two joints)")
+    p.add_argument("--setpoint", choices=("linear", "hold"), default="linear",
+                   help="the drive between two commands: ramps linearly (interpolating "
+                        "drives; default) or holds each at once")
+    p.set_defaults(handler=_cmd_identify)
     return parser
 
 
