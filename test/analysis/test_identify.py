@@ -376,7 +376,16 @@ def test_an_mcap_of_rclpy_cdr_is_read_back_by_the_command(tmp_path, capsys):
     payload = run_json(capsys, "identify", "--input", str(path), "--interface", "position",
                        "--joints", "ankle_pitch,waist_pitch")
     check_two_joints(payload)
-    assert "at their header stamps (received 0.3 ms later)" in payload["source"]
+    assert payload["source"] == str(path)
+    assert "/joint_states: 1500 joint states, at their header stamps (received 0.3 ms later)" \
+        in payload["notes"]
+    # A recorder killed before it wrote the summary: the messages before the cut.
+    cut = tmp_path / "cut.mcap"
+    cut.write_bytes(path.read_bytes()[:-200])
+    again = run_json(capsys, "identify", "--input", str(cut), "--interface", "position",
+                     "--joints", "ankle_pitch,waist_pitch")
+    assert any(note.startswith("cut short or damaged") for note in again["notes"])
+    assert again["servo"] == payload["servo"]
 
 
 def test_an_mcap_directory_velocity_drives_a_named_topic_and_the_state_s_names(tmp_path,
@@ -488,6 +497,8 @@ def inputs(tmp_path_factory) -> dict[str, Path]:
     (["--input", "{mcap}", "--joints", "ankle_pitch,hip"], "hip not in /joint_states"),
     (["--input", "{mcap}", "--joints", "a,,b"], "--joints"),
     (["--input", "{garbage}"], "not a readable MCAP file"),
+    (["--input", "{mcap}", "--command-topic", "/joint_states"],
+     "--command-topic '/joint_states': sensor_msgs/msg/JointState in"),
     (["--input", "{csv}", "--command-topic", "/x"], "only for an MCAP input"),
     (["--input", "{nocolumn}"], "no column ankle_pitch.velocity"),
     (["--input", "{three}"], "--params: not given, and the command has 3 joints"),

@@ -11,7 +11,8 @@ joint state's names, whose count must then be the command's. Times: a command at
 stamp (when it was sampled) when the stamps are on the recorder's clock (log time − stamp
 between −0.1 and 1 s in the median), else at its log time too (stamps of zero or from a
 simulated clock). A directory (what ``ros2 bag record`` writes) is read through its one
-``.mcap`` file.
+``.mcap`` file; a file cut short (a recorder killed before it wrote the summary) gives the
+messages before the cut.
 
 **CSV**: a header row, then one row per sample; columns ``t`` [s], then per joint
 ``<joint>.position`` [rad], ``<joint>.velocity`` [rad/s] and ``<joint>.command`` [rad or
@@ -79,8 +80,10 @@ def _topic(name: str) -> str:
 def read_mcap(path: str | Path, command_topic: str, joints: Sequence[str] | None = None,
               state_topic: str = STATE_TOPIC) -> DriveLog:
     """Joint states and commands of an MCAP file (module docstring)."""
+    import struct
+
     from mcap.exceptions import McapError
-    from mcap.reader import make_reader
+    from mcap.reader import NonSeekingReader
 
     try:
         from rclpy.serialization import deserialize_message
@@ -90,30 +93,41 @@ def read_mcap(path: str | Path, command_topic: str, joints: Sequence[str] | None
         raise IdentificationError(f"--input '{path}': reading CDR needs rclpy and the ROS 2 "
                                   f"messages ({error}); or give a CSV") from None
     command_topic, state_topic = _topic(command_topic), _topic(state_topic)
+    topics: dict[str, str] = {}
+    raw: dict[str, list[tuple[int, bytes]]] = {state_topic: [], command_topic: []}
+    damage = ""
+    try:
+        # Record by record from the start: a recording cut short (a killed recorder, no
+        # summary at the end) still gives what it holds.
+        with open(path, "rb") as stream:
+            reader = NonSeekingReader(stream)
+            for schema, channel, message in reader.iter_messages(log_time_order=False):
+                topics[channel.topic] = schema.name if schema is not None else ""
+                if channel.topic in raw:
+                    raw[channel.topic].append((message.log_time, message.data))
+    except (McapError, EOFError, OSError, struct.error, ValueError) as error:
+        damage = " ".join(str(error).split()) or type(error).__name__
+        if not topics:
+            raise IdentificationError(f"--input '{path}': not a readable MCAP file ({damage})"
+                                      ) from None
+    for topic, option, wanted in ((state_topic, "--input", _STATE_TYPE),
+                                  (command_topic, "--command-topic", _COMMAND_TYPE)):
+        found = topics.get(topic, "")
+        if found and found != wanted:
+            raise IdentificationError(f"{option} {topic!r}: {found} in '{path}', must be "
+                                      f"{wanted}")
     states: list[tuple[int, int, list[str], Sequence[float], Sequence[float]]] = []
     commands: list[tuple[int, Sequence[float]]] = []
-    topics: dict[str, str] = {}
     try:
-        with open(path, "rb") as stream:
-            reader = make_reader(stream)
-            for schema, channel, message in reader.iter_messages():
-                type_name = schema.name if schema is not None else ""
-                topics[channel.topic] = type_name
-                if channel.topic == state_topic:
-                    _check_type(state_topic, type_name, _STATE_TYPE, "--input", path)
-                    msg = deserialize_message(message.data, JointState)
-                    stamp = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
-                    states.append((message.log_time, stamp, list(msg.name), msg.position,
-                                   msg.velocity))
-                elif channel.topic == command_topic:
-                    _check_type(command_topic, type_name, _COMMAND_TYPE, "--command-topic",
-                                path)
-                    msg = deserialize_message(message.data, Float64MultiArray)
-                    commands.append((message.log_time, msg.data))
-    except (McapError, ValueError, EOFError) as error:
-        raise IdentificationError(f"--input '{path}': not a readable MCAP file "
-                                  f"({' '.join(str(error).split()) or type(error).__name__})"
-                                  ) from None
+        for log_time, data in raw[state_topic]:
+            msg = deserialize_message(data, JointState)
+            stamp = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
+            states.append((log_time, stamp, list(msg.name), msg.position, msg.velocity))
+        for log_time, data in raw[command_topic]:
+            commands.append((log_time, deserialize_message(data, Float64MultiArray).data))
+    except (RuntimeError, ValueError, TypeError) as error:
+        raise IdentificationError(f"--input '{path}': a message is not valid CDR of its type "
+                                  f"({' '.join(str(error).split())})") from None
     listed = ", ".join(sorted(topics)) or "none"
     if not commands:
         raise IdentificationError(f"--command-topic {command_topic!r}: no message on it in "
@@ -169,13 +183,10 @@ def read_mcap(path: str | Path, command_topic: str, joints: Sequence[str] | None
     return DriveLog(
         names=names, state_time=(state_ns - origin) * 1e-9, position=position,
         velocity=velocity, command_time=(command_ns - origin) * 1e-9, command=command,
-        source=(f"{path}: {state_topic} ({len(states)} joint states, {base}), "
-                f"{command_topic} ({len(commands)} commands, at their log time)"))
-
-
-def _check_type(topic: str, found: str, wanted: str, option: str, path: Path) -> None:
-    if found and found != wanted:
-        raise IdentificationError(f"{option} {topic!r}: {found} in '{path}', must be {wanted}")
+        source=str(path),
+        notes=(f"{state_topic}: {len(states)} joint states, {base}",
+               f"{command_topic}: {len(commands)} commands, at their log time",
+               *([f"cut short or damaged ({damage}): what came before it"] if damage else [])))
 
 
 # --------------------------------------------------------------------------------------------
@@ -233,4 +244,5 @@ def read_csv(path: str | Path, joints: Sequence[str] | None = None) -> DriveLog:
     return DriveLog(names=names, state_time=t, position=data[:, 1:1 + j],
                     velocity=data[:, 1 + j:1 + 2 * j], command_time=t,
                     command=data[:, 1 + 2 * j:1 + 3 * j],
-                    source=f"{path}: {len(t)} rows, joints {', '.join(names)}")
+                    source=str(path),
+                    notes=(f"{len(t)} rows; joints {', '.join(names)}",))

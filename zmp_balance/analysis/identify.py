@@ -573,7 +573,7 @@ def servo_parameters(fits: Sequence[DriveFit], model_joints: Sequence[str]) -> S
         bandwidth.append(mean)
         listed = ", ".join(f"{fit.joint} {fit.bandwidth_hz:.4g}" for fit in members)
         if len(members) == 1:
-            how[group] = f"{listed} Hz"
+            how[group] = members[0].joint
         else:
             how[group] = f"harmonic mean of {listed} Hz"
             spread = (max(values) - min(values)) / mean
@@ -597,6 +597,7 @@ def servo_yaml(result: Identification, command: str = "") -> str:
     """The controller's ``servo.*`` as a ROS 2 parameter file (``/**:`` ``ros__parameters:``,
     as config/zmp_balance.yaml), each value with its derivation; the per-joint fits and the
     method in comments above."""
+    position = result.interface == "position"
     lines = ["# joint drives identified by zmp_analysis identify (docs/command_interfaces.md, "
              "Identifying the drives)"]
     if command:
@@ -604,55 +605,60 @@ def servo_yaml(result: Identification, command: str = "") -> str:
     if result.source:
         lines.append(f"# recording: {result.source}")
     lines += [f"#   {note}" for note in result.notes]
-    if result.interface == "position":
+    if position:
         lines.append("# model: theta/r = w^2/(s^2 + 2 zeta w s + w^2), w = 2 pi f, r(t) = "
                      "setpoint(t - delay) + offset")
     else:
         lines.append("# model: dtheta/w = w/(s + w), w = 2 pi f, w(t) = setpoint(t - delay)")
     between = "linear between" if result.setpoint_model == "linear" else "held from"
-    signal = "position" if result.interface == "position" else "velocity"
-    unit = "mrad" if result.interface == "position" else "mrad/s"
     lines.append(f"# setpoint {between} the recorded commands; least squares on the joint "
-                 f"{signal}")
-    lines.append("# " + _row(("joint", "drives", "f [Hz]", "zeta", "delay [ms]",
-                              "offset [mrad]", "rms resid", "R^2")))
+                 f"{'position' if position else 'velocity'}")
+    table = [("joint", "drives", "f [Hz]", "zeta", "delay [ms]", "offset [mrad]",
+              "rms residual", "R^2")]
     for fit, group in zip(result.fits, result.model_joints, strict=True):
         se = fit.standard_errors
-        cells = (fit.joint, group, _pm(fit.bandwidth_hz, se["bandwidth_hz"], 4),
-                 "-" if fit.damping_ratio is None else _pm(fit.damping_ratio,
-                                                          se["damping_ratio"], 3),
-                 _pm(fit.delay * 1e3, se["delay"] * 1e3, 3),
-                 "-" if fit.offset is None else _pm(fit.offset * 1e3, se["offset"] * 1e3, 3),
-                 f"{fit.rms_residual * 1e3:.3g} {unit}",
-                 f"{fit.r_squared:.5f}")
-        lines.append("# " + _row(cells))
-    lines.append("#   (+-: standard errors for white measurement noise; the residual's own "
-                 "correlation makes them optimistic)")
+        table.append((
+            fit.joint, group, _pm(fit.bandwidth_hz, se["bandwidth_hz"], ".4g"),
+            _pm(fit.damping_ratio, se.get("damping_ratio"), ".3f"),
+            _pm(fit.delay * 1e3, se["delay"] * 1e3, ".3f"),
+            _pm(None if fit.offset is None else fit.offset * 1e3,
+                se.get("offset", math.nan) * 1e3, ".3f"),
+            f"{fit.rms_residual * 1e3:.3g} {'mrad' if position else 'mrad/s'}",
+            f"{fit.r_squared:.5f}"))
+    widths = [max(len(row[i]) for row in table) for i in range(len(table[0]))]
+    lines += ["# " + "  ".join(cell.ljust(width) for cell, width in zip(row, widths,
+                                                                       strict=True)).rstrip()
+              for row in table]
+    lines.append("#   (+-: standard errors for white measurement noise; a residual that is not "
+                 "white makes them optimistic)")
     for warning in result.servo.warnings:
         lines.append(f"#   WARNING: {warning}")
     servo = result.servo
     lines += ["/**:", "  ros__parameters:", "    servo:"]
     a, w = servo.bandwidth_hz
     lines.append(f"      bandwidth_hz: [{_number(a)}, {_number(w)}]   # [ankle, waist] Hz: "
-                 f"ankle {servo.how['ankle']}; waist {servo.how['waist']}")
+                 f"{servo.how['ankle']}; {servo.how['waist']}")
     if servo.damping_ratio is not None:
         lines.append(f"      damping_ratio: {_number(servo.damping_ratio, 3)}   # one for all "
                      f"drives: {servo.how['damping_ratio']}")
     else:
-        lines.append("      # damping_ratio: velocity drives have none (the lead is w + a/w)")
+        lines.append("      # damping_ratio: velocity drives have none (their lead is w + a/w)")
     return "\n".join(lines) + "\n"
 
 
 def _number(value: float, digits: int = 4) -> str:
-    """``value`` with ``digits`` significant digits, as YAML reads a float."""
-    text = f"{value:.{digits}g}"
-    return text if any(ch in text for ch in ".en") else text + ".0"
+    """``value`` with ``digits`` significant digits, as YAML reads a float (1.0e-05, not
+    1e-05, which YAML 1.1 reads as a string)."""
+    mantissa, _, exponent = f"{value:.{digits}g}".partition("e")
+    if "." not in mantissa and mantissa not in ("inf", "-inf", "nan"):
+        mantissa += ".0"
+    return mantissa + (f"e{exponent}" if exponent else "")
 
 
-def _pm(value: float, error: float, digits: int) -> str:
-    return f"{value:.{digits}g} +- {error:.2g}" if math.isfinite(error) else f"{value:.{digits}g}"
-
-
-def _row(cells: Sequence[str]) -> str:
-    widths = (14, 7, 18, 16, 16, 16, 14, 8)
-    return " ".join(f"{cell:<{width}}" for cell, width in zip(cells, widths, strict=True)).rstrip()
+def _pm(value: float | None, error: float | None, spec: str) -> str:
+    """``value +- error`` (``-`` for no value, the error left out if not finite)."""
+    if value is None:
+        return "-"
+    if error is None or not math.isfinite(error):
+        return format(value, spec)
+    return f"{value:{spec}} +- {error:.2g}"
