@@ -64,8 +64,9 @@ def test_the_simulated_model_is_lsim_of_the_transfer_function(interface, model):
 # Known drives, with noise: a step and a chirp on each interface
 
 # Tolerances: 4 standard deviations of each estimate over 30 seeds of the same recording
-# (measured; the fit's own standard errors agreed with that spread within 15 %, and the mean
-# error was below a tenth of it: no bias). The step's information sits in its transient, the
+# (measured). The fit's own standard errors agreed with that spread within 25 % (the spread of
+# 30 seeds is itself uncertain by 13 %), and the mean errors were within their own
+# uncertainty (spread / sqrt(30)): no bias. The step's information sits in its transient, the
 # chirp's in every cycle near the bandwidth, so the chirp is 3-5 times tighter.
 CASES = {
     # name: interface, f [Hz], zeta, command, setpoint, offset [rad], tolerances (f, zeta,
@@ -101,26 +102,26 @@ def test_a_known_drive_is_identified_within_its_noise(name):
     assert got.r_squared > 0.999
 
 
-def test_a_gravity_load_is_the_position_offset_load_over_kp():
-    """θ̈ = ω²(r − θ) − 2ζωθ̇ + L (L: the load torque over the inertia), solved by solve_ivp
-    through a 40 mrad step, starting at rest at its standing error: the fit's offset is
-    L/ω² (= load/k_p), the rest as without a load."""
-    f, zeta, load = 5.0, 0.7, -3.0  # Hz, -, rad/s^2: 3.0 mrad of standing error
+LOADED = (5.0, 0.7, -3.0)  # Hz, -, rad/s^2 (the load torque over the inertia): 3.0 mrad off
+
+
+def loaded_drive_recording(seed: int) -> dr.Recording:
+    """θ̈ = ω²(r − θ) − 2ζωθ̇ + L, solved by solve_ivp through a 40 mrad step (linear over
+    2 ms, 3 ms late), starting at rest at its standing error; seeded noise."""
+    f, zeta, load = LOADED
     w = 2.0 * math.pi * f
     command = dr.step(2.0, 0.5, 0.04)
     tc = np.arange(len(command)) * 20 * dr.TICK
 
-    def r(t: float) -> float:
-        return float(np.interp(t - DELAY, tc, command))
-
     def rhs(t, x):
-        return [x[1], w * w * (r(t) - x[0]) - 2.0 * zeta * w * x[1] + load]
+        r = float(np.interp(t - DELAY, tc, command))
+        return [x[1], w * w * (r - x[0]) - 2.0 * zeta * w * x[1] + load]
 
     ts = tc.copy()
-    # Integrated piecewise between the setpoint's kinks (the 2 ms ramp of the step, 3 ms late).
+    # Integrated piecewise between the setpoint's kinks.
     ramp = int(np.flatnonzero(np.diff(command))[0])
     ends = [0.0, tc[ramp] + DELAY, tc[ramp + 1] + DELAY, ts[-1]]
-    x, pos, vel = np.array([load / (w * w), 0.0]), [], []  # at rest, standing off
+    x, pos, vel = np.array([load / (w * w), 0.0]), [], []
     for a, b in itertools.pairwise(ends):
         inside = ts[(ts >= a) & (ts < b)]
         sol = solve_ivp(rhs, (a, b), x, t_eval=np.append(inside, b), rtol=1e-11, atol=1e-13,
@@ -130,16 +131,24 @@ def test_a_gravity_load_is_the_position_offset_load_over_kp():
         x = sol.y[:, -1]
     pos.append(x[0])
     vel.append(x[1])
-    rng = np.random.default_rng(3)
-    rec = dr.Recording(ts, np.array(pos) + rng.normal(0, POSITION_STD, len(ts)),
-                       np.array(vel) + rng.normal(0, VELOCITY_STD, len(ts)), tc, command)
+    rng = np.random.default_rng(seed)
+    return dr.Recording(ts, np.array(pos) + rng.normal(0, POSITION_STD, len(ts)),
+                        np.array(vel) + rng.normal(0, VELOCITY_STD, len(ts)), tc, command)
+
+
+def test_a_gravity_load_is_the_position_offset_load_over_kp():
+    """A constant load on the PD drive (solve_ivp, not the model's offset input): the fit's
+    offset is L/ω² (= load/k_p), the rest as without a load."""
+    f, zeta, load = LOADED
+    w = 2.0 * math.pi * f
+    rec = loaded_drive_recording(3)
     got = fit("position", rec)
-    # Tolerances: the position step's (CASES) scaled to 5 Hz and 40 mrad (4 sigma of 30 seeds
-    # of this recording: offset 1.6e-5 rad, f 0.02 Hz, zeta 0.0025, delay 0.2 ms).
-    assert got.offset == pytest.approx(load / (w * w), abs=2e-5)
-    assert got.bandwidth_hz == pytest.approx(f, abs=0.02)
-    assert got.damping_ratio == pytest.approx(zeta, abs=0.0025)
-    assert got.delay == pytest.approx(DELAY, abs=2e-4)
+    # Tolerances: 4 sigma over 30 seeds of this recording (measured; mean errors within their
+    # own uncertainty).
+    assert got.offset == pytest.approx(load / (w * w), abs=1.4e-5)
+    assert got.bandwidth_hz == pytest.approx(f, abs=0.05)
+    assert got.damping_ratio == pytest.approx(zeta, abs=0.0045)
+    assert got.delay == pytest.approx(DELAY, abs=3.6e-4)
 
 
 # --------------------------------------------------------------------------------------------
@@ -351,21 +360,23 @@ def check_two_joints(payload: dict, interface: str = "position") -> None:
     ankle, waist = payload["joints"]
     assert (ankle["joint"], ankle["model_joint"]) == ("ankle_pitch", "ankle")
     assert (waist["joint"], waist["model_joint"]) == ("waist_pitch", "waist")
+    # Tolerances: 4 sigma over 30 seeds of each joint's recording (measured).
     if interface == "position":
-        # Chirp and step tolerances of CASES, scaled to these drives (4 sigma).
-        assert ankle["bandwidth_hz"] == pytest.approx(8.0, abs=0.015)
-        assert ankle["damping_ratio"] == pytest.approx(0.55, abs=0.001)
-        assert ankle["offset"] == pytest.approx(0.004, abs=1.5e-5)
-        assert waist["bandwidth_hz"] == pytest.approx(5.0, abs=0.03)
-        assert waist["damping_ratio"] == pytest.approx(0.8, abs=0.004)
+        assert ankle["bandwidth_hz"] == pytest.approx(8.0, abs=0.012)
+        assert ankle["damping_ratio"] == pytest.approx(0.55, abs=0.0011)
+        assert ankle["offset"] == pytest.approx(0.004, abs=1.1e-5)
+        assert ankle["delay"] == pytest.approx(DELAY, abs=4e-5)
+        assert waist["bandwidth_hz"] == pytest.approx(5.0, abs=0.047)
+        assert waist["damping_ratio"] == pytest.approx(0.8, abs=0.0037)
+        assert waist["delay"] == pytest.approx(DELAY, abs=3.6e-4)
         assert payload["servo"]["damping_ratio"] == pytest.approx(
             (ankle["damping_ratio"] + waist["damping_ratio"]) / 2, abs=1e-12)
     else:
-        assert ankle["bandwidth_hz"] == pytest.approx(15.0, abs=0.15)
+        assert ankle["bandwidth_hz"] == pytest.approx(15.0, abs=0.13)
+        assert ankle["delay"] == pytest.approx(DELAY, abs=7e-5)
         assert waist["bandwidth_hz"] == pytest.approx(10.0, abs=0.1)
+        assert waist["delay"] == pytest.approx(DELAY, abs=8.5e-5)
         assert payload["servo"]["damping_ratio"] is None
-    for joint in (ankle, waist):
-        assert joint["delay"] == pytest.approx(DELAY, abs=2e-4)
     assert payload["servo"]["bandwidth_hz"] == [ankle["bandwidth_hz"], waist["bandwidth_hz"]]
 
 
@@ -460,12 +471,16 @@ def test_joint_groups_from_params_get_the_harmonic_mean(tmp_path, capsys):
                        "--params", str(params))
     assert [j["model_joint"] for j in payload["joints"]] == ["ankle", "ankle", "waist", "waist"]
     f = [j["bandwidth_hz"] for j in payload["joints"]]
-    assert f[:2] == pytest.approx([8.0, 10.0], abs=0.02)
+    # 4 sigma over 30 seeds: 0.014 and 0.024 Hz for the ankles, 0.018 Hz a hip, 0.0013-0.0024
+    # on zeta; propagated to the harmonic means (0.013 Hz) and the mean zeta (0.001).
+    for got, want, tol in zip(f, (8.0, 10.0, 5.0, 5.0), (0.014, 0.024, 0.018, 0.018),
+                              strict=True):
+        assert got == pytest.approx(want, abs=tol)
     ankle, waist = payload["servo"]["bandwidth_hz"]
     assert ankle == pytest.approx(2.0 / (1.0 / f[0] + 1.0 / f[1]), rel=1e-12)
-    assert ankle == pytest.approx(80.0 / 9.0, abs=0.02)
-    assert waist == pytest.approx(5.0, abs=0.02)
-    assert payload["servo"]["damping_ratio"] == pytest.approx(0.7, abs=0.003)
+    assert ankle == pytest.approx(80.0 / 9.0, abs=0.013)
+    assert waist == pytest.approx(5.0, abs=0.013)
+    assert payload["servo"]["damping_ratio"] == pytest.approx(0.7, abs=0.001)
     assert any("the ankle drives differ by 2" in w for w in payload["warnings"])  # 22-23 %
     assert any("damping ratios spread" in w for w in payload["warnings"])
 
