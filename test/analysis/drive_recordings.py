@@ -53,12 +53,17 @@ def setpoint_on_ticks(command_ticks: np.ndarray, command: np.ndarray, delay_tick
 def record(interface: str, f: float, zeta: float, command: np.ndarray, *,
            command_every: int = 20, state_every: int = 20, delay_ticks: int = 30,
            offset: float = 0.0, model: str = "linear", position_std: float = 0.0,
-           velocity_std: float = 0.0, seed: int = 0) -> Recording:
+           velocity_std: float = 0.0, seed: int = 0, jitter: int = 0) -> Recording:
     """``command`` sent every ``command_every`` ticks from t = 0, the joint states (with
     seeded Gaussian noise) every ``state_every`` ticks, the drive at rest on command 0 (plus
-    ``offset``) at t = 0. ``offset`` [rad] adds to the position setpoint (a standing error)."""
+    ``offset``) at t = 0. ``offset`` [rad] adds to the position setpoint (a standing error).
+    ``jitter``: each command and each state (but the first) up to that many ticks late
+    (seeded, uniform), as over a network."""
     m = len(command)
+    late = np.random.default_rng(seed + 1000)
     command_ticks = np.arange(m) * command_every
+    if jitter:
+        command_ticks[1:] += late.integers(0, jitter + 1, m - 1)
     ticks = int(command_ticks[-1]) + 1
     u = setpoint_on_ticks(command_ticks, np.asarray(command, dtype=float), delay_ticks, ticks,
                           model) + offset
@@ -68,6 +73,9 @@ def record(interface: str, f: float, zeta: float, command: np.ndarray, *,
                           interp=model == "linear")
     rng = np.random.default_rng(seed)
     pick = np.arange(0, ticks, state_every)
+    if jitter:
+        pick[1:] = np.minimum(pick[1:] + late.integers(0, jitter + 1, len(pick) - 1), ticks - 1)
+        pick = np.unique(pick)
     return Recording(t[pick], y[pick, 0] + rng.normal(0.0, position_std, len(pick)),
                      y[pick, 1] + rng.normal(0.0, velocity_std, len(pick)),
                      command_ticks * TICK, np.asarray(command, dtype=float))

@@ -47,12 +47,15 @@ def fit(interface: str, rec: dr.Recording, model: str = "linear"):
 
 @pytest.mark.parametrize("interface", ["position", "velocity"])
 @pytest.mark.parametrize("model", ["linear", "hold"])
-def test_the_simulated_model_is_lsim_of_the_transfer_function(interface, model):
+@pytest.mark.parametrize("jitter", [0, 15])
+def test_the_simulated_model_is_lsim_of_the_transfer_function(interface, model, jitter):
     """The fit's simulation (exact integration of the rebuilt setpoint) against lsim on a
-    0.1 ms grid, a step and a sine, 3 ms delay, 2 mrad offset: the same to rounding."""
+    0.1 ms grid: a step and a sine, 3 ms delay, 2 mrad offset, commands and joint states on a
+    2 ms clock or each up to 1.5 ms late (commands inside the fit's grid cells, states between
+    its points): the same to rounding."""
     command = dr.step(1.0, 0.3, 0.05) + dr.chirp(1.0, 1.0, 10.0, 0.02)
     offset = 0.002 if interface == "position" else 0.0
-    rec = dr.record(interface, 9.0, 0.45, command, offset=offset, model=model)
+    rec = dr.record(interface, 9.0, 0.45, command, offset=offset, model=model, jitter=jitter)
     start = [rec.position[0], rec.velocity[0]] if interface == "position" else [rec.velocity[0]]
     got = simulate_drive(interface, 9.0, 0.45, rec.state_time, start, rec.command_time,
                          rec.command, DELAY, offset, model)

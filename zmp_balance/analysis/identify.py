@@ -20,17 +20,16 @@ whole lag between the recorded command time and the drive's own setpoint: transp
 interpolation, the drive's cycle.
 
 Method. The model is simulated from the recorded state at the first joint state after the
-first command, exactly for the rebuilt setpoint: on a uniform grid (a fraction of the joint
-states' interval, so regular states fall on it), each cell gets the response to the setpoint's
-value and slope at its start plus, for each command inside the cell, the response to its step
-(held) or change of slope (linear) from its time on, from the loop's transition matrix in
-closed form; the recursion runs in
-``scipy.signal.lfilter``, and the response is read at the joint states' own times (cubic
-Hermite with the model's derivative). That keeps the response smooth in τ, so the optimiser
-can move it. The parameters (f, ζ, τ, o) or (f, τ) minimise the sum of squared errors on the
-recorded position (position drives) or velocity (velocity drives),
-``scipy.optimize.least_squares`` (trust region, bounds), started from the best few points of
-a coarse scan over f and τ (ζ 0.7, o solved linearly there).
+first command, exactly for the rebuilt setpoint, on a uniform grid of the joint states' median
+interval: each cell gets the response to the setpoint's value and slope at its start plus, for
+each command inside the cell, the response to its step (held) or change of slope (linear) from
+its time on, from the loop's transition matrix in closed form; the recursion runs in
+``scipy.signal.lfilter``, and each joint state is reached the same way from the grid point
+before it, so irregular (networked) times cost no accuracy. That also keeps the response
+smooth in τ, so the optimiser can move it. The parameters (f, ζ, τ, o) or (f, τ) minimise the
+sum of squared errors on the recorded position (position drives) or velocity (velocity
+drives), ``scipy.optimize.least_squares`` (trust region, bounds), started from the best few
+points of a coarse scan over f and τ (ζ 0.7, o solved linearly there).
 
 Quality and refusal (:class:`IdentificationError`, one line): a setpoint that does not move
 (no excitation); R² = 1 − Σe²/Σ(y − ȳ)² below :data:`MIN_R_SQUARED` (the model does not
@@ -81,9 +80,8 @@ GROUP_SPREAD = 0.2
 DAMPING_SPREAD = 0.1
 """Spread of the position drives' ζ (max − min) that warns: the controller takes one ζ."""
 MIN_SAMPLES = 20
-GRID_SUBDIVISION = 4
 MAX_GRID_POINTS = 4_000_000
-"""About 4 x 32 MB of working arrays per evaluation; 4e6 is 2000 s at 2 kHz of grid."""
+"""About 4 x 32 MB of working arrays per evaluation; 4e6 is 2000 s at 2 kHz of joint states."""
 MAX_DELAY = 0.25
 """Longest delay searched [s]: a 4 Hz command stream interpolated over its period."""
 DAMPING_BOUNDS = (0.02, 10.0)
@@ -237,12 +235,12 @@ def _transitions(interface: str, omega: float, zeta: float, length: np.ndarray
 class _Problem:
     """One joint's recording on the simulation grid t_n = t_0 + n h (module docstring).
 
-    Between grid points the setpoint is integrated exactly: each cell gets the response to
-    the setpoint's value and slope at its start (Φ, Γ, R of :func:`_transitions` over h)
-    plus, for every command inside it, the response to that command's step (held: Γ) or
-    slope change (linear: R) from its time to the cell's end. The grid only serves to read
-    the response at the joint states' times (cubic Hermite with the model's derivative),
-    exact where they fall on it."""
+    The setpoint is integrated exactly: each cell gets the response to the setpoint's value
+    and slope at its start (Φ, Γ, R of :func:`_transitions` over h) plus, for every command
+    inside it, the response to that command's step (held: Γ) or slope change (linear: R)
+    from its time to the cell's end. A joint state between grid points is reached the same
+    way from the grid point before it (the transitions over the part of the cell, and the
+    commands in that part), so it is exact wherever it falls."""
 
     def __init__(self, interface: str, setpoint_model: str, ts: np.ndarray, y: np.ndarray,
                  x0: np.ndarray, tc: np.ndarray, c: np.ndarray, h: float) -> None:
@@ -251,12 +249,10 @@ class _Problem:
         self.t0 = ts[0]
         self.cells = max(1, math.ceil((ts[-1] - self.t0) / h - 1e-9))
         self.grid = self.t0 + h * np.arange(self.cells + 1)
-        pos = (ts - self.t0) / h
-        self.idx = np.clip(np.floor(pos + 1e-9).astype(int), 0, self.cells - 1)
-        sigma = np.clip(pos - self.idx, 0.0, 1.0)
-        s2, s3 = sigma * sigma, sigma * sigma * sigma
-        # Cubic Hermite basis at the samples: value and h * derivative at both grid ends.
-        self.hermite = (2 * s3 - 3 * s2 + 1, s3 - 2 * s2 + sigma, -2 * s3 + 3 * s2, s3 - s2)
+        # The grid point at or before each sample (a sample on a point up to rounding: that
+        # point), and the time from it.
+        self.idx = np.clip(np.floor((ts - self.t0) / h + 1e-9).astype(int), 0, self.cells - 1)
+        self.part = ts - self.grid[self.idx]
         if setpoint_model == "linear":
             # Slope of segment j (after command j), 0 before the first and after the last.
             self._slopes = np.concatenate(([0.0], np.diff(c) / np.diff(tc), [0.0]))
@@ -292,25 +288,45 @@ class _Problem:
         knots = self.tc + delay
         cell = np.searchsorted(self.grid, knots, side="left") - 1  # t_n < knot <= t_n+1
         inside = (cell >= 0) & (cell < self.cells) & (self._jumps != 0.0)
-        if np.any(inside):
-            cell = cell[inside]
-            _, g, r = _transitions(self.interface, omega, zeta,
-                                   self.grid[cell + 1] - knots[inside])
-            effect = (g if self.setpoint_model == "hold" else r) * self._jumps[inside, None]
-            for row in range(n):
-                np.add.at(s[row], cell + 1, effect[:, row])
+        cell, knots, jumps = cell[inside], knots[inside], self._jumps[inside]
+        if len(cell):
+            self._add_commands(s[:, 1:], cell, self.grid[cell + 1] - knots, jumps,
+                               omega, zeta)
         if self.interface == "position":
             p11, p12, p21, p22 = phi[0, 0], phi[0, 1], phi[1, 0], phi[1, 1]
             den = [1.0, -(p11 + p22), p11 * p22 - p12 * p21]
-            value = lfilter([1.0, -p22], den, s[0]) + lfilter([0.0, p12], den, s[1])
-            rate = lfilter([0.0, p21], den, s[0]) + lfilter([1.0, -p11], den, s[1])
+            grid_state = np.stack([
+                lfilter([1.0, -p22], den, s[0]) + lfilter([0.0, p12], den, s[1]),
+                lfilter([0.0, p21], den, s[0]) + lfilter([1.0, -p11], den, s[1])])
         else:
-            value = lfilter([1.0], [1.0, -phi[0, 0]], s[0])
-            rate = omega * (u - value)
+            grid_state = lfilter([1.0], [1.0, -phi[0, 0]], s[0])[None, :]
+        # From the grid point before each sample to the sample.
         i = self.idx
-        h00, h10, h01, h11 = self.hermite
-        return (h00 * value[i] + h10 * h * rate[i] + h01 * value[i + 1]
-                + h11 * h * rate[i + 1])
+        phi_s, gamma_s, ramp_s = _transitions(self.interface, omega, zeta, self.part)
+        state = (np.einsum("kij,jk->ik", phi_s, grid_state[:, i]) + gamma_s.T * u[i]
+                 + ramp_s.T * slope[i])
+        if len(cell):
+            # Commands between a sample's grid point and the sample (in its cell, before it).
+            first = np.searchsorted(self.ts, knots, side="right")
+            last = np.searchsorted(i, cell, side="right")
+            count = np.maximum(last - first, 0)
+            if count.sum():
+                which = np.repeat(np.arange(len(cell)), count)
+                sample = np.repeat(first, count) + (np.arange(count.sum())
+                                                    - np.repeat(np.cumsum(count) - count, count))
+                self._add_commands(state, sample, self.ts[sample] - knots[which],
+                                   jumps[which], omega, zeta)
+        return state[0]
+
+    def _add_commands(self, target: np.ndarray, index: np.ndarray, length: np.ndarray,
+                      jumps: np.ndarray, omega: float, zeta: float) -> None:
+        """Add to the columns ``index`` of ``target`` (state x column) the response, a time
+        ``length`` after each command, to its step (held) or slope change (linear)
+        ``jumps``."""
+        _, gamma, ramp = _transitions(self.interface, omega, zeta, length)
+        effect = (gamma if self.setpoint_model == "hold" else ramp) * jumps[:, None]
+        for row in range(target.shape[0]):
+            np.add.at(target[row], index, effect[:, row])
 
 
 def simulate_drive(interface: str, bandwidth_hz: float, damping_ratio: float, time: np.ndarray,
@@ -330,14 +346,9 @@ def simulate_drive(interface: str, bandwidth_hz: float, damping_ratio: float, ti
 
 
 def _grid_step(ts: np.ndarray, tc: np.ndarray) -> float:
-    """An integer fraction of the joint states' median interval, at most a quarter of the
-    commands': regular states then fall on grid points (read exactly)."""
-    dt_state = float(np.median(np.diff(ts)))
-    dt_command = float(np.median(np.diff(tc))) if len(tc) > 1 else dt_state
-    if not dt_command > 0.0:
-        dt_command = dt_state
-    parts = math.ceil(GRID_SUBDIVISION * dt_state / min(dt_state, dt_command) - 1e-9)
-    return max(dt_state / parts, (ts[-1] - ts[0]) / MAX_GRID_POINTS)
+    """The joint states' median interval (regular states fall on the grid), or longer for a
+    recording of more than MAX_GRID_POINTS of them."""
+    return max(float(np.median(np.diff(ts))), (ts[-1] - ts[0]) / MAX_GRID_POINTS)
 
 
 # --------------------------------------------------------------------------------------------
