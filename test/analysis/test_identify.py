@@ -504,6 +504,8 @@ def inputs(tmp_path_factory) -> dict[str, Path]:
     files["garbage"].write_bytes(b"this is not an mcap file\n" * 10)
     files["nocolumn"].write_text("t,ankle_pitch.position,ankle_pitch.command\n0,0,0\n")
     write_csv(files["three"], {"a": ankle, "b": waist, "c": waist})
+    files["other"] = base / "other_robot.yaml"
+    files["other"].write_text("/**:\n  ros__parameters:\n    joint_names: [hip, wrist]\n")
     return files
 
 
@@ -523,6 +525,8 @@ def inputs(tmp_path_factory) -> dict[str, Path]:
     (["--input", "{flat}"], "joint 'ankle_pitch': flat setpoint"),
     (["--input", "{csv}", "--interface", "torque"], "invalid choice: 'torque'"),
     (["--input", "{csv}", "--params", "/nonexistent.yaml"], "does not exist"),
+    (["--input", "{mcap}", "--params", "{other}"],
+     "other_robot.yaml' joint_names 'hip,wrist': hip, wrist not in /joint_states"),
 ])
 def test_bad_input_exits_2_with_one_line(inputs, capsys, args, needle):
     argv = [a.format(**inputs) for a in args]

@@ -618,7 +618,9 @@ def _cmd_identify(args: argparse.Namespace) -> dict[str, Any]:
     from zmp_balance.analysis.identify import IdentificationError, identify, servo_yaml
 
     joints, groups = _model_joints(args)
-    log = read_drive_log(args.input, args.interface, joints, args.command_topic)
+    option = "--joints" if args.joints is not None or args.params is None else (
+        f"--params '{args.params}' joint_names")
+    log = read_drive_log(args.input, args.interface, joints, args.command_topic, option)
     if groups:
         model_joints = [groups[name] for name in log.names]
     elif len(log.names) == 2:

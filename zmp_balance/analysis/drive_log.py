@@ -46,8 +46,10 @@ _CSV_LAYOUT = ("t, then per joint <joint>.position, <joint>.velocity, <joint>.co
 
 
 def read_drive_log(path: str | Path, interface: str, joints: Sequence[str] | None = None,
-                   command_topic: str | None = None) -> DriveLog:
-    """The recording at ``path`` (.mcap or a directory holding one, or .csv)."""
+                   command_topic: str | None = None, joints_option: str = "--joints"
+                   ) -> DriveLog:
+    """The recording at ``path`` (.mcap or a directory holding one, or .csv); errors name
+    ``joints_option`` for ``joints`` (where the names came from)."""
     path = Path(path)
     if not path.exists():
         raise FileNotFoundError(f"--input '{path}' does not exist")
@@ -62,9 +64,10 @@ def read_drive_log(path: str | Path, interface: str, joints: Sequence[str] | Non
         if command_topic is not None:
             raise IdentificationError(f"--command-topic {command_topic!r}: only for an MCAP "
                                       f"input, '{path}' is a CSV")
-        return read_csv(path, joints)
+        return read_csv(path, joints, joints_option)
     if suffix == ".mcap":
-        return read_mcap(path, command_topic or DEFAULT_COMMAND_TOPICS[interface], joints)
+        return read_mcap(path, command_topic or DEFAULT_COMMAND_TOPICS[interface], joints,
+                         joints_option=joints_option)
     raise IdentificationError(f"--input '{path}': must be an .mcap file (or a ros2 bag "
                               f"directory) or a .csv file")
 
@@ -78,7 +81,7 @@ def _topic(name: str) -> str:
 
 
 def read_mcap(path: str | Path, command_topic: str, joints: Sequence[str] | None = None,
-              state_topic: str = STATE_TOPIC) -> DriveLog:
+              state_topic: str = STATE_TOPIC, joints_option: str = "--joints") -> DriveLog:
     """Joint states and commands of an MCAP file (module docstring)."""
     import struct
 
@@ -146,7 +149,7 @@ def read_mcap(path: str | Path, command_topic: str, joints: Sequence[str] | None
     else:
         names = tuple(joints)
         if len(names) != width:
-            raise IdentificationError(f"--joints {','.join(names)!r}: {len(names)} joints, "
+            raise IdentificationError(f"{joints_option} {','.join(names)!r}: {len(names)} joints, "
                                       f"but {command_topic} has {width} values per message")
     bad = next((i for i, (_, data) in enumerate(commands) if len(data) != width), None)
     if bad is not None:
@@ -155,7 +158,7 @@ def read_mcap(path: str | Path, command_topic: str, joints: Sequence[str] | None
     seen = set().union(*(set(s[2]) for s in states))
     missing = [n for n in names if n not in seen]
     if missing:
-        raise IdentificationError(f"--joints {','.join(names)!r}: {', '.join(missing)} not "
+        raise IdentificationError(f"{joints_option} {','.join(names)!r}: {', '.join(missing)} not "
                                   f"in {state_topic} (it names {', '.join(sorted(seen))})")
 
     log_ns = np.array([s[0] for s in states], dtype=np.int64)
@@ -193,7 +196,8 @@ def read_mcap(path: str | Path, command_topic: str, joints: Sequence[str] | None
 # CSV
 
 
-def read_csv(path: str | Path, joints: Sequence[str] | None = None) -> DriveLog:
+def read_csv(path: str | Path, joints: Sequence[str] | None = None,
+             joints_option: str = "--joints") -> DriveLog:
     """Joint states and commands of a CSV file (module docstring)."""
     path = Path(path)
     with open(path, newline="") as stream:
@@ -212,7 +216,7 @@ def read_csv(path: str | Path, joints: Sequence[str] | None = None) -> DriveLog:
                                   f"layout: {_CSV_LAYOUT}")
     absent = [f"{n}.{kind}" for n in names for kind in CSV_COLUMNS if f"{n}.{kind}" not in column]
     if absent:
-        option = "--joints" if joints is not None else "--input"
+        option = joints_option if joints is not None else "--input"
         value = ",".join(names) if joints is not None else str(path)
         raise IdentificationError(f"{option} {value!r}: no column {', '.join(absent)}; the CSV "
                                   f"layout: {_CSV_LAYOUT}")
