@@ -502,6 +502,8 @@ def inputs(tmp_path_factory) -> dict[str, Path]:
                      velocity_std=VELOCITY_STD)
     write_csv(files["flat"], {"ankle_pitch": flat, "waist_pitch": waist})
     files["garbage"].write_bytes(b"this is not an mcap file\n" * 10)
+    files["binary"] = base / "binary.csv"
+    files["binary"].write_bytes(bytes(range(256)) * 4)
     files["nocolumn"].write_text("t,ankle_pitch.position,ankle_pitch.command\n0,0,0\n")
     write_csv(files["three"], {"a": ankle, "b": waist, "c": waist})
     files["other"] = base / "other_robot.yaml"
@@ -517,6 +519,7 @@ def inputs(tmp_path_factory) -> dict[str, Path]:
     (["--input", "{mcap}", "--joints", "ankle_pitch,hip"], "hip not in /joint_states"),
     (["--input", "{mcap}", "--joints", "a,,b"], "--joints"),
     (["--input", "{garbage}"], "not a readable MCAP file"),
+    (["--input", "{binary}"], "not a readable CSV text file"),
     (["--input", "{mcap}", "--command-topic", "/joint_states"],
      "--command-topic '/joint_states': sensor_msgs/msg/JointState in"),
     (["--input", "{csv}", "--command-topic", "/x"], "only for an MCAP input"),

@@ -200,8 +200,12 @@ def read_csv(path: str | Path, joints: Sequence[str] | None = None,
              joints_option: str = "--joints") -> DriveLog:
     """Joint states and commands of a CSV file (module docstring)."""
     path = Path(path)
-    with open(path, newline="") as stream:
-        rows = list(csv.reader(stream))
+    try:
+        with open(path, newline="", encoding="utf-8-sig") as stream:
+            rows = list(csv.reader(stream))
+    except (UnicodeDecodeError, csv.Error) as error:
+        raise IdentificationError(f"--input '{path}': not a readable CSV text file "
+                                  f"({' '.join(str(error).split())})") from None
     if not rows:
         raise IdentificationError(f"--input '{path}': empty; the CSV layout: {_CSV_LAYOUT}")
     header = [cell.strip() for cell in rows[0]]
