@@ -275,8 +275,8 @@ MULTI_ARRAY = "std_msgs/msg/Float64MultiArray"
 
 
 def two_joint_recording(interface: str = "position") -> tuple[dr.Recording, dr.Recording]:
-    """An ankle (8 Hz, ζ 0.55, 4 mrad offset) with a chirp, a waist (5 Hz, ζ 0.8, none) with a
-    step, both 3 ms late, noisy; the waist's is ``recording``'s step case scaled."""
+    """Position: an ankle (8 Hz, ζ 0.55, 4 mrad offset) with a chirp, a waist (5 Hz, ζ 0.8)
+    with a step; velocity: chirps on a 15 Hz and a 10 Hz drive; all 3 ms late, noisy."""
     if interface == "position":
         ankle = dr.record("position", 8.0, 0.55, dr.chirp(3.0, 0.5, 20.0, 0.02), offset=0.004,
                           position_std=POSITION_STD, velocity_std=VELOCITY_STD, seed=11)
