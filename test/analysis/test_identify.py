@@ -29,7 +29,7 @@ from zmp_balance.analysis.identify import (
     simulate_drive,
 )
 from zmp_balance.config import controller_config, load_parameter_file, plant_config
-from zmp_balance.plants.servo import ServoConfig, ServoJointPlant
+from zmp_balance.plants.plant import make_plant
 
 REPO = Path(__file__).resolve().parents[2]
 DELAY = 30 * dr.TICK  # the synthetic drives' delay: 3 ms
@@ -203,13 +203,13 @@ def midpoint_bandwidth(f: float, zeta: float, substep: float) -> tuple[float, fl
 
 
 def plant_recording(interface: str, interpolation: str) -> tuple[DriveLog, float]:
-    """ServoJointPlant (2 kHz physics) with ankle 20 Hz and waist 12 Hz drives, ζ 0.7: a
+    """The point-mass plant's servo drives (2 kHz physics) with ankle 20 Hz and waist 12 Hz drives, ζ 0.7: a
     chirp on the ankle, a step on the waist, commands every 2 ms, the state sampled at each
     command (before it). Returns the log and the plant's substep [s]."""
-    plant = ServoJointPlant(
-        plant_config({"acceleration_limits": [1e4, 1e4], "physics_rate_hz": 2000.0,
-                      "command_timeout": 10.0}),
-        ServoConfig(interface, (20.0, 12.0), 0.7, interpolation))
+    plant = make_plant(plant_config({
+        "acceleration_limits": [1e4, 1e4], "physics_rate_hz": 2000.0, "command_timeout": 10.0,
+        "command_interface": interface, "servo.bandwidth_hz": [20.0, 12.0],
+        "servo.damping_ratio": 0.7, "servo.interpolation": interpolation}))
     size = 0.03 if interface == "position" else 0.3
     c1 = dr.chirp(3.0, 0.5, 40.0, size)
     c2 = dr.step(3.0, 0.5, size)
@@ -219,12 +219,12 @@ def plant_recording(interface: str, interpolation: str) -> tuple[DriveLog, float
         plant.advance_to(t)
         sample = plant.sample()
         ts.append(plant.time)
-        pos.append((sample.theta1, sample.theta2))
-        vel.append((sample.dtheta1, sample.dtheta2))
-        plant.command(c1[k], c2[k], t)
+        pos.append(sample.positions[:2])
+        vel.append(sample.velocities[:2])
+        plant.command([c1[k], c2[k]], t)
     log = DriveLog(("ankle_pitch", "waist_pitch"), np.array(ts), np.array(pos), np.array(vel),
                    tc, np.stack([c1, c2], axis=1))
-    return log, plant.h / plant.substeps
+    return log, plant.h / plant.drive.substeps(plant.h)
 
 
 @pytest.mark.parametrize("interface", ["position", "velocity"])
