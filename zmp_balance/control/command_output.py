@@ -81,6 +81,14 @@ class PlaneOutput:
         if self.integrator is not None:
             self.integrator.limits = self.limits
 
+    def restart(self) -> None:
+        """The next :meth:`output` starts the setpoints from the measured joints, as the first
+        one after start does (the controller engaged again)."""
+        if self.integrator is not None:
+            self.integrator.initialised = False
+        self._mode = Mode.WAITING
+        self.clipped = False
+
     def output(self, u1: float, u2: float, sup: PlaneSupervisor, now: float
                ) -> tuple[float, float]:
         """The plane's values to publish for its command (u1, u2) of this tick."""
@@ -166,6 +174,11 @@ class CommandOutput:
     def configure(self, config: ControllerConfig) -> None:
         for output, plane in zip(self.planes, config.planes, strict=True):
             output.configure(plane, config)
+
+    def restart(self) -> None:
+        """Every plane's setpoints restart from the measured joints at the next output."""
+        for output in self.planes:
+            output.restart()
 
     def output(self, command: Sequence[float], supervisor: Supervisor, now: float
                ) -> list[float]:

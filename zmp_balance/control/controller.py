@@ -177,6 +177,8 @@ class BalanceController:
         self._last_diag = math.nan
         self.zmp_input = (" and ".join(s.topic for s in config.wrench.sensors)
                           if config.zmp_source == "wrench" else "zmp/measured")
+        self.active = True  # False between deactivate() and activate(): tick() returns None
+        self._engaging = False  # activate(): the first command holds the measured posture
 
     def _law(self) -> PlaneLaws | MpcLaws:
         return PlaneLaws(self.servos) if self.mpc is None else MpcLaws(self.mpc)
@@ -275,8 +277,12 @@ class BalanceController:
              ) -> list[float] | None:
         """This period's command data (robot joints, ControllerConfig.joint_names order), or
         None while waiting for the first inputs. ``end_clock`` measures the compute time."""
+        if not self.active:
+            return None
         if self._mpc_ready is not None:
             self._swap_mpc()
+        if self._engaging:
+            self._engage()
         command = self.supervisor.tick(now)
         if command is None:
             return None
@@ -286,6 +292,97 @@ class BalanceController:
 
     def waiting(self) -> bool:
         return self.supervisor.mode is Mode.WAITING
+
+    # -- engaging and disengaging (the node's lifecycle: activate, deactivate) -------------
+
+    def activate(self, now: float) -> None:
+        """Engage at ``now`` [s] (the clock of the inputs): command again, starting from the
+        measured posture without a bump.
+
+        Every plane goes back to waiting (``Supervisor.restart``): inputs that arrived before
+        this call are forgotten, so nothing is commanded until a joint state and a measured
+        ZMP arrive after it; a reference nobody sent is taken again from the first measured
+        ZMP. At the first command the integrators z, v of each plane are set by the bumpless
+        transfer (``match_command``) so that the law gives u = [0, 0] rad/s² at the measured
+        state, the command that holds a robot standing still where it stands, and the
+        velocity or position setpoints restart from the measured joints
+        (``CommandOutput.restart``). A core that was never deactivated may be activated too
+        (the node's start-up does): the same."""
+        self.supervisor.restart()
+        self.output.restart()
+        self.stats = LoopStats()
+        self._last_diag = now
+        self._engaging = True
+        self.active = True
+
+    def deactivate(self) -> None:
+        """Disengage: :meth:`tick` returns None (nothing to publish) until :meth:`activate`.
+        The inputs are still taken (counted, checked), the integrators stay as they are."""
+        self.active = False
+        self._engaging = False
+
+    def _engage(self) -> None:
+        """The first command after :meth:`activate`: once every plane has its inputs, each
+        plane's integrators are set so that its law gives zero at the measured state (the
+        supervisor's first period runs with dt = 0, so that command is exactly zero)."""
+        planes = self.supervisor.planes
+        if not all(sup.has_inputs() for sup in planes):
+            return
+        for sup in planes:
+            sup.controller.match_command(sup.theta1, sup.theta2, sup.dtheta1, sup.dtheta2,
+                                         0.0, 0.0)
+        self._engaging = False
+
+    def check_joints(self, names: Sequence[str] | None, positions: Sequence[float] = (),
+                     velocities: Sequence[float] = ()) -> str | None:
+        """Why the robot's newest joint state does not allow engaging (``names`` None: no
+        joint state yet), or None: the node's configure transition.
+
+        Every joint the controller reads or commands (each plane's groups, then
+        ``posture.joint_names``) must be named, with one position [rad] and one velocity
+        [rad/s] per name, finite; a group joint's model angle θ = s (q − q0) must lie inside
+        its plane's ``joint_position_limits``. One line naming the joint, its value and the
+        rule."""
+        if names is None:
+            return ("no joint_states received yet (the joints are checked against "
+                    "joint_position_limits before configure succeeds; try again once the "
+                    "robot publishes them)")
+        names = list(names)
+        count = len(names)
+        if len(positions) != count or len(velocities) != count:
+            return (f"joint_states has {count} names but {len(positions)} positions and "
+                    f"{len(velocities)} velocities: the controller needs one of each per joint")
+        index = {name: k for k, name in enumerate(names)}
+        checks: list[tuple[str, str, tuple[float, float] | None, float, float, str]] = []
+        for plane in self.config.planes:
+            prefix = plane_prefix(plane.name)
+            limits = plane.position_limits
+            for j, group in enumerate(plane.joints.groups):
+                for name, sign, offset in zip(group.names, group.signs, group.offsets,
+                                              strict=True):
+                    checks.append((name, f"{prefix}joint_position_limits",
+                                   (limits[2 * j], limits[2 * j + 1]), sign, offset,
+                                   f"theta{j + 1}"))
+        for name in self.config.posture.joint_names:
+            checks.append((name, "", None, 1.0, 0.0, ""))
+        for name, rule, bounds, sign, offset, model in checks:
+            k = index.get(name)
+            if k is None:
+                return f"joint '{name}' is not in joint_states (names {names})"
+            q, w = float(positions[k]), float(velocities[k])
+            if not (math.isfinite(q) and math.isfinite(w)):
+                return (f"joint '{name}': position {q} rad, velocity {w} rad/s: must be "
+                        f"finite")
+            if bounds is None:
+                continue
+            theta = sign * (q - offset)
+            low, high = bounds
+            if not low <= theta <= high:
+                shown = f"{q:.6g} rad" if (sign, offset) == (1.0, 0.0) else \
+                    f"{q:.6g} rad, {model} = {theta:.6g} rad"
+                return (f"joint '{name}' at {shown}: outside {rule} "
+                        f"[{low:g}, {high:g}] rad ({model})")
+        return None
 
     # -- parameters --------------------------------------------------------------------------
 

@@ -368,6 +368,21 @@ class PlaneSupervisor:
         if self.reference_requested is not None:
             self.reference = self._clamp(self.reference_requested)
 
+    def restart(self) -> None:
+        """Back to ``waiting`` (the controller engaged again, BalanceController.activate): the
+        inputs so far are forgotten, so nothing is commanded until a joint state and a
+        measured ZMP arrive after this call; a reference nobody sent is taken again from the
+        first measured ZMP; the last command, the blend and the saturation flag are reset.
+        Counters, the requested reference and the integrators stay (the first command
+        re-initialises those)."""
+        self.mode = Mode.WAITING
+        self.state_time = self.zmp_time = -math.inf
+        self.last_tick = math.nan
+        self.last_command = (0.0, 0.0)
+        self.saturated = False
+        if self.reference_requested is None:
+            self.reference = None
+
     # -- inputs --------------------------------------------------------------------------
 
     def on_joint_state(self, names: Sequence[str], positions: Sequence[float],
@@ -540,6 +555,16 @@ class Supervisor:
         self._configure_wrench(config.wrench, config.supervisor.state_timeout)
         self.polygon = None if config.support_polygon is None else SupportPolygon(
             config.support_polygon, config.supervisor.reference_margin)
+
+    def restart(self) -> None:
+        """Every plane back to ``waiting`` for fresh inputs (:meth:`PlaneSupervisor.restart`),
+        the foot wrenches' readings forgotten too."""
+        for supervisor in self.planes:
+            supervisor.restart()
+        self._feet = [None] * len(self._wrench_sensors)
+        self.zmp_xy = (math.nan, math.nan)
+        self.in_contact = True
+        self.feet_in_contact = 0
 
     def _configure_wrench(self, wrench: WrenchInput, timeout: float) -> None:
         sensors = wrench.sensors
