@@ -54,7 +54,7 @@ from zmp_balance.errors import (
 from zmp_balance.plants.options import MujocoOptions, PlantConfig
 from zmp_balance.plants.servo import ServoConfig
 
-__all__ = ["controller_config", "plane_prefix", "plant_config", "setpoint_config"]
+__all__ = ["controller_config", "markers_rate", "plane_prefix", "plant_config", "setpoint_config"]
 
 
 # --------------------------------------------------------------------------------------------
@@ -69,6 +69,12 @@ def rate(values: Mapping[str, Any], name: str) -> float:
         raise ParameterError(name, values[name],
                              f"must be <= {spec.max_value:g} Hz: {spec.max_reason}")
     return number
+
+
+def markers_rate(values: Mapping[str, Any]) -> float:
+    """``markers_rate_hz``: 0 (no markers) or a rate within its ceiling."""
+    number = non_negative("markers_rate_hz", values["markers_rate_hz"], " (a rate in Hz; 0: off)")
+    return rate(values, "markers_rate_hz") if number > 0.0 else 0.0
 
 
 def choice(values: Mapping[str, Any], name: str) -> str:
@@ -369,6 +375,8 @@ def controller_config(values: Mapping[str, Any]) -> ControllerConfig:
                              f"design), got design {design!r}")
     mpc = mpc_options(v, [p.support_interval for p in plane_configs],
                       margin if mode == "mpc" else None)
+    flag(v, "autostart")  # the node's own (nodes/controller.py): checked with the rest
+    markers_rate(v)
     return ControllerConfig(
         planes=plane_configs,
         control_rate_hz=rate(v, "control_rate_hz"),

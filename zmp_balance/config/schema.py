@@ -285,6 +285,11 @@ SCHEMA: tuple[ParamSpec, ...] = (
           min_value=0.0, max_value=50.0,
           max_reason="diagnostics are read by people and monitors (the diagnostic aggregator "
                      "expects about 1 Hz)"),
+    _spec("markers_rate_hz", 10.0,
+          "zmp/markers (visualization_msgs/MarkerArray in frame_id: support polygon, measured "
+          "ZMP, reference, centre of mass) rate [Hz] while active; 0: off", (CONTROLLER,),
+          min_value=0.0, max_value=50.0,
+          max_reason="markers are looked at by people (RViz, Foxglove)"),
     _spec("resume_blend_time", 0.2,
           "When fresh data returns after safe mode, the command blends linearly from the last "
           "safe command to the LQ command over this time [s] (0: switch at once)",
@@ -352,6 +357,10 @@ SCHEMA: tuple[ParamSpec, ...] = (
           "SCHED_FIFO priority 1..99 of the node's threads, 0: normal scheduling (needs root, "
           "CAP_SYS_NICE or an rtprio limit, else a warning)", _NODES, min_value=0,
           max_value=99, max_reason="SCHED_FIFO priorities are 1..99"),
+    _spec("autostart", True,
+          "Controller lifecycle: configure and activate by itself at start (true), or wait "
+          "unconfigured for a manager (false: ros2 lifecycle set /controller configure, then "
+          "activate; docs/safety.md)", (CONTROLLER,)),
     # Plant simulator.
     _spec("physics_rate_hz", 1000.0, "Plant integration rate [Hz]", (PLANT,), min_value=0.0,
           max_value=10000.0,

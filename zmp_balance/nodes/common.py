@@ -17,7 +17,7 @@ import math
 import os
 import signal
 import sys
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Collection, Mapping
 from typing import Any
 
 import rclpy
@@ -126,17 +126,22 @@ def _coerce(spec: ParamSpec, parameter: Parameter) -> Parameter:
     raise ParameterError(spec.name, plain(parameter.value), f"must be {_TYPE_WORDS[spec.kind]}")
 
 
-def read_parameters(node: Node, node_name: str) -> dict[str, Any]:
+def read_parameters(node: Node, node_name: str,
+                    names: Collection[str] | None = None) -> dict[str, Any]:
     """SCHEMA defaults of ``node_name`` overlaid with the node's overrides, as plain Python.
 
     Raises ParameterError for an override no node of this package knows or of the wrong type.
     Overrides meant for other nodes of the package (e.g. ``/**`` keys) are left alone.
+    ``names``: only these parameters (the unknown names are then not looked for).
     """
     overrides: dict[str, Parameter] = node._parameter_overrides
-    check_known({name: plain(p.value) for name, p in overrides.items()
-                 if name not in ROS_BUILTIN_PARAMETERS})
+    if names is None:
+        check_known({name: plain(p.value) for name, p in overrides.items()
+                     if name not in ROS_BUILTIN_PARAMETERS})
     values: dict[str, Any] = {}
     for spec in specs_for(node_name):
+        if names is not None and spec.name not in names:
+            continue
         if spec.name in overrides:
             coerced = _coerce(spec, overrides[spec.name])
             overrides[spec.name] = coerced  # so the declared value has the declared type
@@ -170,8 +175,12 @@ def _descriptor(spec: ParamSpec, read_only: bool) -> ParameterDescriptor:
 
 def declare_parameters(node: Node, node_name: str, values: Mapping[str, Any]) -> None:
     """Declare ``node_name``'s SCHEMA parameters with descriptors and the (validated) values;
-    read-only unless the spec says the node takes a change while running (``live``)."""
+    read-only unless the spec says the node takes a change while running (``live``). Only
+    those in ``values`` that the node has not declared yet (a lifecycle node declares its
+    process options at start, the rest at its first configure)."""
     for spec in specs_for(node_name):
+        if spec.name not in values or node.has_parameter(spec.name):
+            continue
         value = values[spec.name]
         if spec.kind == "double":
             value = float(value)
