@@ -54,7 +54,9 @@ from typing import Any
 from builtin_interfaces.msg import Duration
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import Point, PointStamped, WrenchStamped
+from lifecycle_msgs.srv import ChangeState
 from rcl_interfaces.msg import SetParametersResult
+from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.lifecycle import LifecycleNode, LifecycleState, TransitionCallbackReturn
 from rclpy.serialization import deserialize_message
 from sensor_msgs.msg import JointState
@@ -99,7 +101,7 @@ _MARKER_TYPES = {"line_strip": Marker.LINE_STRIP, "sphere": Marker.SPHERE}
 
 
 class ConfigureError(Exception):
-    """Why configure failed (one line): a parameter, or the robot's joints."""
+    """Why configure failed (one line) when the parameters are fine: the robot's joints."""
 
 
 class ControllerNode(LifecycleNode):
@@ -117,6 +119,12 @@ class ControllerNode(LifecycleNode):
         self._subscriptions_built: list = []
         self._publishers_built: list = []
         self._timers_built: list = []
+        self._js_sub = None
+        # rclpy 7.1 (Jazzy) raises out of ~/change_state for a transition the current state
+        # does not have (activate while unconfigured), which ends the process (ros2/rclpy
+        # #1209, fixed upstream by #1319): answer success = false instead, as rclcpp does.
+        service = self._service_change_state
+        service.callback = _refusing_unknown_transitions(service.callback, self)
 
     def setup(self) -> None:
         """run()'s start-up: the process parameters, the joint_states subscription; with
@@ -312,17 +320,26 @@ class ControllerNode(LifecycleNode):
         if self._on_state and self._active:
             self._tick()
 
+    # A subscription destroyed at cleanup may still deliver what was queued: hence the
+    # checks for a core (inputs) and for the active state (timers).
+
     def _on_zmp(self, raw: bytes) -> None:
         # A raw subscription: x and y are read in place, no PointStamped is built.
+        core = self._core
+        if core is None:
+            return
         try:
             x, y = point_stamped_xy(raw)
         except ValueError:
             point = deserialize_message(raw, PointStamped).point
             x, y = point.x, point.y
-        self._warn(self._core.on_zmp(x, y, self._now()))
+        self._warn(core.on_zmp(x, y, self._now()))
 
     def _on_wrench(self, index: int, raw: bytes) -> None:
         # A raw subscription: the numbers are read from the CDR bytes (wrench_stamped_fields).
+        core = self._core
+        if core is None:
+            return
         try:
             sec, nanosec, frame, (fx, fy, fz, tx, ty, tz) = wrench_stamped_fields(raw)
         except (ValueError, UnicodeDecodeError):
@@ -331,8 +348,8 @@ class ControllerNode(LifecycleNode):
             sec, nanosec, frame = msg.header.stamp.sec, msg.header.stamp.nanosec, \
                 msg.header.frame_id
             fx, fy, fz, tx, ty, tz = f.x, f.y, f.z, t.x, t.y, t.z
-        warning, estimate = self._core.on_wrench(index, frame, (fx, fy, fz), (tx, ty, tz),
-                                                 self._now())
+        warning, estimate = core.on_wrench(index, frame, (fx, fy, fz), (tx, ty, tz),
+                                           self._now())
         self._warn(warning)
         if estimate is not None:
             point = self._estimated
@@ -341,11 +358,15 @@ class ControllerNode(LifecycleNode):
             self._estimated_pub.publish(point)
 
     def _on_reference(self, msg: PointStamped) -> None:
-        self._warn(self._core.on_reference(msg.point.x, msg.point.y, self._now()))
+        core = self._core
+        if core is not None:
+            self._warn(core.on_reference(msg.point.x, msg.point.y, self._now()))
 
     # -- the loop (hot path: no logging, no allocation beyond the message) -----------------
 
     def _tick(self) -> None:
+        if not self._active:
+            return
         now = self._now
         data = self._core.tick(now(), now)
         if data is not None:
@@ -356,6 +377,8 @@ class ControllerNode(LifecycleNode):
 
     def _watchdog(self) -> None:
         # on_state mode: joint states drive the loop; this covers a stream that stopped.
+        if not self._active:
+            return
         sup = self._core.supervisor
         if sup.mode is not Mode.WAITING and (
                 self._now() - sup.sagittal.last_tick >= self._watchdog_period):
@@ -385,6 +408,8 @@ class ControllerNode(LifecycleNode):
     # -- diagnostics -------------------------------------------------------------------------
 
     def _publish_diagnostics(self) -> None:
+        if not self._active:
+            return
         core = self._core
         level, message, values = core.diagnostics(self._now())
         for log_level, line in core.take_log():
@@ -401,6 +426,8 @@ class ControllerNode(LifecycleNode):
     # -- markers -----------------------------------------------------------------------------
 
     def _publish_markers(self) -> None:
+        if not self._active:
+            return
         core = self._core
         stamp = self.get_clock().now().to_msg()
         lifetime = self._marker_lifetime
@@ -425,6 +452,21 @@ class ControllerNode(LifecycleNode):
                 marker.points = [Point(x=x, y=y, z=z) for x, y, z in shape.points]
             array.markers.append(marker)
         self._markers_pub.publish(array)
+
+
+def _refusing_unknown_transitions(callback: Any, node: LifecycleNode) -> Any:
+    def change_state(request: ChangeState.Request, response: ChangeState.Response) -> Any:
+        try:
+            return callback(request, response)
+        except _rclpy.RCLError as error:
+            label = node._state_machine.current_state[1]
+            transition = request.transition.label or request.transition.id
+            node.get_logger().warning(f"transition {transition} refused: not available from "
+                                      f"{label} ({str(error).split(',')[0]})")
+            response.success = False
+            return response
+
+    return change_state
 
 
 def _outline(values: dict[str, Any]) -> tuple[tuple[float, float], ...]:
