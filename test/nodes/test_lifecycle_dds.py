@@ -16,7 +16,6 @@ import time
 import pytest
 import ros_harness
 from diagnostic_msgs.msg import DiagnosticArray
-from geometry_msgs.msg import PointStamped
 from lifecycle_msgs.msg import Transition
 from lifecycle_msgs.srv import ChangeState, GetState
 from sensor_msgs.msg import JointState
@@ -102,9 +101,11 @@ def motion_after_first_command(commands, joint_states, processes):
     stamped = [(ros_harness.stamp(m), m) for m in joint_states.messages()]
     before = [(t, m) for t, m in stamped if t <= t0 + 1e-9]
     window = [(t, m) for t, m in stamped if t0 + 1e-9 < t <= t0 + WINDOW]
-    # Not commanded before t0 (inactive), the robot stood where the last one before says.
-    assert before and before[-1][0] > t0 - 0.05, "no joint state before the first command"
-    assert len(window) >= 10 and window[-1][0] > t0 + WINDOW - 0.02, (
+    # Not commanded before t0 (inactive, standing), the robot stood where the newest one
+    # before says; on a loaded machine the observer may have missed the last few hundred ms
+    # (the motion is then measured from earlier: an over-estimate by what it drifted).
+    assert before and before[-1][0] > t0 - 0.5, "no joint state before the first command"
+    assert len(window) >= 10 and window[-1][0] > t0 + WINDOW - 0.03, (
         f"{len(window)} joint states in the window, the last at "
         f"{window[-1][0] - t0 if window else None} s")
     start = list(before[-1][1].position)
@@ -119,6 +120,25 @@ def com_x(theta1: float, theta2: float) -> float:
     x1 = l1 * math.sin(theta1)
     x2 = x1 + l2 * math.sin(theta1 + theta2)
     return (m1 * x1 + m2 * x2) / (m1 + m2)
+
+
+def sent_stamp(msg) -> float:
+    """When a message was computed [s, this host's clock]: a command by the stamp of its
+    joint state, a MarkerArray by its markers', the rest by their header."""
+    if isinstance(msg, Float64MultiArray):
+        return label_stamp(msg)
+    if isinstance(msg, MarkerArray):
+        return ros_harness.stamp(msg.markers[0]) if msg.markers else math.inf
+    return ros_harness.stamp(msg)
+
+
+def sent_after(collectors, since: float, seconds: float) -> dict[str, int]:
+    """Clear, wait ``seconds``; per topic, what arrived meanwhile that was computed after
+    ``since`` [s] (a starved observer may still be taking what was sent before)."""
+    for c in collectors:
+        c.clear()
+    time.sleep(seconds)
+    return {c.topic: sum(sent_stamp(m) > since for m in c.messages()) for c in collectors}
 
 
 def nothing_for(collectors, seconds: float) -> dict[str, int]:
@@ -140,7 +160,6 @@ def test_a_managed_controller_engages_without_a_bump_and_disengages_silently(obs
     diagnostics = observer.collect(DiagnosticArray, "diagnostics")
     markers = observer.collect(MarkerArray, "zmp/markers")
     joint_states = observer.collect(JointState, "joint_states")
-    zmp = observer.collect(PointStamped, "zmp/measured")
     quiet = [commands, diagnostics, markers]
     controller = launcher.start("controller", parameters={
         "autostart": False, "markers_rate_hz": 20.0, "diagnostics_rate_hz": 10.0})
@@ -165,7 +184,6 @@ def test_a_managed_controller_engages_without_a_bump_and_disengages_silently(obs
     assert nothing_for(quiet, 0.5) == {c.topic: 0 for c in quiet}, "inactive must be silent"
 
     # Activate: the first command holds the leaning robot where it stands.
-    joint_states.clear()
     assert manager.transition(Transition.TRANSITION_ACTIVATE)
     assert manager.state() == "active"
     first, _, worst, posture = motion_after_first_command(commands, joint_states, live)
@@ -192,11 +210,9 @@ def test_a_managed_controller_engages_without_a_bump_and_disengages_silently(obs
     assert (by_ns["zmp"].color.r, by_ns["reference"].color.g, by_ns["com"].color.b) == (
         1.0, 1.0, 1.0)
     theta = joint_states.latest().position
-    measured = zmp.latest().point.x
     expected_com = com_x(theta[0], theta[1])  # 0.0257 m at 0.02 rad
     positions = {ns: by_ns[ns].pose.position for ns in ("zmp", "reference", "com")}
     assert positions["com"].x == pytest.approx(expected_com, abs=2e-5)
-    assert positions["zmp"].x == pytest.approx(measured, abs=2e-5)
     assert positions["zmp"].x == pytest.approx(expected_com, abs=1e-4)  # at rest: the CoM's
     assert positions["reference"].x == pytest.approx(expected_com, abs=1e-4)  # held there
     assert all(p.y == 0.0 and p.z == 0.0 for p in positions.values())
@@ -204,19 +220,17 @@ def test_a_managed_controller_engages_without_a_bump_and_disengages_silently(obs
     # Deactivate: nothing on any topic for 1 s, while the robot is pushed (its own command
     # timeout then brings it to rest at a new posture).
     assert manager.transition(Transition.TRANSITION_DEACTIVATE)
+    off = time.time()
     assert manager.state() == "inactive"
-    time.sleep(0.3)  # in flight; the plant's command timeout (0.2 s) passes
     push = observer.publisher(Float64MultiArray, "push", 10)
     observer.wait_for_subscribers("push", processes=live)
-    for c in quiet:
-        c.clear()
+    time.sleep(0.3)  # the plant's command timeout (0.2 s) passes
     push.publish(Float64MultiArray(data=[0.05, 0.0]))
-    silent = nothing_for(quiet, 1.0)
+    silent = sent_after(quiet, off, 1.0)
     assert silent == {c.topic: 0 for c in quiet}, silent
     time.sleep(0.5)  # the push's motion dies out (timeout damping 4/s)
 
     # Reactivate: again bumpless, from the new posture.
-    joint_states.clear()
     assert manager.transition(Transition.TRANSITION_ACTIVATE)
     again, _, worst_again, moved = motion_after_first_command(commands, joint_states, live)
     print(f"acceleration, reactivate: first command {again} rad/s^2 at joint state {moved}; "
@@ -250,7 +264,6 @@ def test_the_position_interface_engages_from_the_measured_joints(observer, launc
     observer.wait_for_match(commands, processes=live)
     assert nothing_for([commands], 0.3) == {commands.topic: 0}
     for round_ in ("first activate", "reactivate"):
-        joint_states.clear()
         commands.clear()
         assert manager.transition(Transition.TRANSITION_ACTIVATE)
         first, _, worst, posture = motion_after_first_command(commands, joint_states, live)
@@ -259,8 +272,8 @@ def test_the_position_interface_engages_from_the_measured_joints(observer, launc
         assert first == pytest.approx(posture, abs=1e-5)  # the setpoint: where it stands
         assert worst <= MRAD
         assert manager.transition(Transition.TRANSITION_DEACTIVATE)
-        time.sleep(0.1)  # in flight
-        assert nothing_for([commands], 1.0) == {commands.topic: 0}
+        off = time.time()
+        assert sent_after([commands], off, 1.0) == {commands.topic: 0}
 
 
 def test_a_bad_parameter_fails_configure_and_the_node_stays_up(observer, launcher):

@@ -48,7 +48,9 @@ invalid set is refused with the reason and the running gain stays.
 
 from __future__ import annotations
 
+import functools
 import time
+import traceback
 from typing import Any
 
 from builtin_interfaces.msg import Duration
@@ -98,6 +100,21 @@ SUCCESS = TransitionCallbackReturn.SUCCESS
 FAILURE = TransitionCallbackReturn.FAILURE
 
 _MARKER_TYPES = {"line_strip": Marker.LINE_STRIP, "sphere": Marker.SPHERE}
+
+
+def _logged(transition: Any) -> Any:
+    """rclpy turns an exception in a transition callback into ERROR without a word: log it
+    (with its traceback: a bug, not a bad parameter) before it does."""
+
+    @functools.wraps(transition)
+    def wrapper(self: ControllerNode, state: LifecycleState) -> TransitionCallbackReturn:
+        try:
+            return transition(self, state)
+        except Exception:
+            self.get_logger().error(f"{transition.__name__} raised:\n{traceback.format_exc()}")
+            raise
+
+    return wrapper
 
 
 class ConfigureError(Exception):
@@ -154,6 +171,7 @@ class ControllerNode(LifecycleNode):
 
     # -- lifecycle -------------------------------------------------------------------------
 
+    @_logged
     def on_configure(self, state: LifecycleState) -> TransitionCallbackReturn:
         """Parameters → the core; the newest joint_states checked (not at autostart); the
         subscriptions and the lifecycle publishers. A failure: one line, unconfigured."""
@@ -168,6 +186,7 @@ class ControllerNode(LifecycleNode):
             return FAILURE
         return super().on_configure(state)
 
+    @_logged
     def on_activate(self, state: LifecycleState) -> TransitionCallbackReturn:
         core = self._core
         assert core is not None
@@ -180,6 +199,7 @@ class ControllerNode(LifecycleNode):
             f"arrive, starting from the measured posture")
         return super().on_activate(state)
 
+    @_logged
     def on_deactivate(self, state: LifecycleState) -> TransitionCallbackReturn:
         self._stop()
         self.get_logger().info(f"inactive: nothing published on {self._core.topic} (a "
@@ -188,11 +208,13 @@ class ControllerNode(LifecycleNode):
                                f"timeout)")
         return super().on_deactivate(state)
 
+    @_logged
     def on_cleanup(self, state: LifecycleState) -> TransitionCallbackReturn:
         self._teardown()
         self.get_logger().info("unconfigured")
         return super().on_cleanup(state)
 
+    @_logged
     def on_shutdown(self, state: LifecycleState) -> TransitionCallbackReturn:
         self._teardown()
         if self._js_sub is not None:
