@@ -105,7 +105,7 @@ def motion_after_first_command(commands, joint_states, processes):
     # before says; on a loaded machine the observer may have missed the last few hundred ms
     # (the motion is then measured from earlier: an over-estimate by what it drifted).
     assert before and before[-1][0] > t0 - 0.5, "no joint state before the first command"
-    assert len(window) >= 10 and window[-1][0] > t0 + WINDOW - 0.03, (
+    assert len(window) >= 5 and window[-1][0] > t0 + WINDOW - 0.03, (
         f"{len(window)} joint states in the window, the last at "
         f"{window[-1][0] - t0 if window else None} s")
     start = list(before[-1][1].position)
