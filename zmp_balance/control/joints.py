@@ -89,6 +89,11 @@ class PlaneJoints:
         return self.theta1.offsets + self.theta2.offsets
 
     @property
+    def identity(self) -> bool:
+        """One joint per model joint, sign +1, offset 0: the robot's values are the model's."""
+        return self.sizes == (1, 1) and self.signs == (1.0, 1.0) and self.offsets == (0.0, 0.0)
+
+    @property
     def sizes(self) -> tuple[int, int]:
         return len(self.theta1.names), len(self.theta2.names)
 
@@ -100,6 +105,20 @@ class PlaneJoints:
             for sign, offset in zip(group.signs, group.offsets, strict=True):
                 out.append(offset + sign * value if position else sign * value)
         return out
+
+    def model_values(self, values: Sequence[float], position: bool) -> tuple[float, float]:
+        """[v1, v2] of the model joints from their robot joints' values in :attr:`names`
+        order (the inverse of :meth:`fan_out`: each group's mean of s (v − q0) for a
+        position, of s v otherwise)."""
+        out = []
+        k = 0
+        for group in self.groups:
+            total = 0.0
+            for sign, offset in zip(group.signs, group.offsets, strict=True):
+                total += sign * (values[k] - offset) if position else sign * values[k]
+                k += 1
+            out.append(total / len(group.names))
+        return out[0], out[1]
 
     def model_angles(self, positions: Sequence[float]) -> tuple[float, float]:
         """[θ1, θ2] of robot joint angles in :attr:`names` order (the mean per group)."""
