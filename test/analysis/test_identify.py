@@ -203,8 +203,8 @@ def midpoint_bandwidth(f: float, zeta: float, substep: float) -> tuple[float, fl
 
 
 def plant_recording(interface: str, interpolation: str) -> tuple[DriveLog, float]:
-    """The point-mass plant's servo drives (2 kHz physics) with ankle 20 Hz and waist 12 Hz drives, ζ 0.7: a
-    chirp on the ankle, a step on the waist, commands every 2 ms, the state sampled at each
+    """The point-mass plant's servo drives (2 kHz physics), ankle 20 Hz and waist 12 Hz, ζ 0.7:
+    a chirp on the ankle, a step on the waist, commands every 2 ms, the state sampled at each
     command (before it). Returns the log and the plant's substep [s]."""
     plant = make_plant(plant_config({
         "acceleration_limits": [1e4, 1e4], "physics_rate_hz": 2000.0, "command_timeout": 10.0,
