@@ -83,6 +83,10 @@ def benchmark_environment(domain_id: int, repo: Path = REPO,
     env = dds_environment(domain_id)
     path = env.get("PYTHONPATH", "")
     env["PYTHONPATH"] = str(repo) + (os.pathsep + path if path else "")
+    # ``python -m`` puts the working directory first on sys.path, before PYTHONPATH: without
+    # this every other tree (``--variant``, ablation's worktrees) ran the package of the
+    # directory the benchmark was started from.
+    env["PYTHONSAFEPATH"] = "1"
     env.setdefault("RCUTILS_COLORIZED_OUTPUT", "0")
     env.update(extra or {})
     return env

@@ -128,10 +128,7 @@ def thread_cpu(pid: int) -> dict[str, tuple[str, float]]:
 def run_once(engine: str, rate: float, duration: float, warmup: float, domain_id: int,
              repo: Path, log_dir: Path, extra: dict | None = None) -> dict:
     log_dir.mkdir(parents=True, exist_ok=True)
-    # PYTHONSAFEPATH: ``python -m`` puts the working directory first on sys.path, before
-    # PYTHONPATH, so without it every --tree ran the package of the directory the benchmark
-    # was started from.
-    env = loop.benchmark_environment(domain_id, repo, {"PYTHONSAFEPATH": "1"})
+    env = loop.benchmark_environment(domain_id, repo)  # PYTHONSAFEPATH: the tree's own code
     env.setdefault("MUJOCO_GL", "egl")
     overlay = loop.write_overlay(log_dir / "overlay.yaml", {
         "plant_simulator": {"engine": engine, "publish_rate_hz": rate, "physics_rate_hz": rate,

@@ -93,3 +93,11 @@ def test_the_rule_catches_a_violation(tmp_path):
     assert "zmp_balance.control.model" in graph["zmp_balance.control.design"]
     assert "zmp_balance.control.options" in graph["zmp_balance.config.parse"]
     assert within("zmp_balance.config.schema", EDGE) and within("zmp_balance.plants.mujoco", CORE)
+
+
+def test_the_controller_core_imports_no_plant():
+    """A controller runs on a robot without any simulation: control/ never imports plants/."""
+    bad = sorted((source, target) for source, targets in imports().items()
+                 if within(source, ("zmp_balance.control",)) for target in targets
+                 if within(target, ("zmp_balance.plants",)))
+    assert not bad, bad
