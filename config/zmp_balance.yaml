@@ -1,7 +1,7 @@
 # zmp_balance parameters (ROS 2 parameter file). Use with
 #   --ros-args --params-file config/zmp_balance.yaml
 # Units are SI (REP 103): kg, m, s, rad, rad/s, rad/s^2, Hz. Every key is in the package's
-# parameter schema (zmp_balance/params.py); an unknown key stops a node with an error.
+# parameter schema (zmp_balance/config/schema.py); an unknown key stops a node with an error.
 
 /**:
   ros__parameters:

@@ -190,7 +190,7 @@ def test_a_setpoint_far_below_the_bandwidth_is_refused_as_ill_conditioned():
 
 def midpoint_bandwidth(f: float, zeta: float, substep: float) -> tuple[float, float]:
     """The continuous (f, ζ) whose exact step is the plant's midpoint substep (module
-    docstring of plants/servo.py: θ̈ at the state predicted half a substep ahead, held),
+    docstring of plants/point_mass.py: θ̈ at the state predicted half a substep ahead, held),
     from that substep's transition matrix on (θ − r, θ̇) with r held."""
     w = 2.0 * math.pi * f
     m = np.zeros((2, 2))

@@ -77,7 +77,7 @@ def test_reference_beyond_the_foot_is_clamped_and_settles_without_a_tip():
 
 
 def test_a_reference_clamped_onto_the_mpc_bound_winds_up_and_one_inside_it_settles():
-    # Why mpc.zmp_margin <= reference_margin - 2 mm (zmp_balance.params.MPC_REFERENCE_GAP): the
+    # Why mpc.zmp_margin <= reference_margin - 2 mm (config.schema.MPC_REFERENCE_GAP): the
     # reference 0.3 m is clamped to 0.2 - 0.01 = 0.19 m. With the MPC's bound 5 mm outside
     # that (the default) the ZMP settles at 0.19 m; with the bound at 0.19 m itself the
     # integrator winds up against it and the ZMP chatters by centimetres after ~4.5 s.

@@ -1,14 +1,15 @@
 """Golden traces of every configuration that existed before issue 15's restructuring.
 
-Run once, on the code before the change (``python test/golden/record_golden.py``): for each
-configuration of :data:`CASES` it runs the controller core as the controller node ran it
-(designs, laws, ``PlanesSupervisor``, ``CommandOutput``) against the engine that
-``plant_simulator``'s ``make_engine`` built, in simulated time: every control period the
-plant is advanced, sampled, its sample handed to the supervisor as the node's callbacks did,
-the supervisor ticked and its command handed to the plant. Each period's time, joint
-positions and velocities, measured ZMP and published command are stored in
-``test/golden/data/<case>.npz``; ``test/golden/test_golden.py`` runs the same scenarios on the
-restructured code and asks for the same numbers.
+Recorded once, on the code before the change (2ddec6c, ``python test/golden/record_golden.py``):
+for each configuration of :data:`CASES` the controller core ran as the controller node ran it
+then (designs, laws, the supervisor of the planes, ``CommandOutput``) against the engine the
+plant simulator built, in simulated time: every control period the plant is advanced, sampled,
+its sample handed to the supervisor as the node's callbacks did, the supervisor ticked and its
+command handed to the plant. Each period's time, joint positions and velocities, measured ZMP
+and published command are stored in ``test/golden/data/<case>.npz``. :func:`run_case` now runs
+the same scenarios on the restructured code, through :func:`zmp_balance.analysis.loop.run_loop`
+(``BalanceController`` against ``make_plant``'s plant); ``test/golden/test_golden.py`` asks it
+for the recorded numbers. Running this script again re-records them from today's code.
 
 The MPC's wall-time budget is replaced by a clock that never advances (a solve never
 overruns), so the traces do not depend on the machine's load.

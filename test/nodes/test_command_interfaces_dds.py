@@ -188,9 +188,10 @@ MUJOCO_CASES = [("velocity", 10.0), ("position", 2.0)]
                          ids=[f"{i}-{f:g}Hz" for i, f in MUJOCO_CASES])
 def test_the_mujoco_robot_with_servo_drives_takes_the_step(launcher, observer, interface,
                                                           bandwidth):
-    """engine mujoco, hinges driven by position / velocity drives (plants/mujoco_servo.py):
-    the rigid robot on its free foot through the 0.1 m step: the CoP ends within 2 % of it,
-    the foot stays flat and put (tilt < 0.5 deg, slip < 5 mm, never off the floor)."""
+    """engine mujoco, hinges driven by position / velocity drives (a ServoDrive on MujocoPhysics,
+    plants/drives.py and plants/mujoco.py): the rigid robot on its free foot through the 0.1 m
+    step: the CoP ends within 2 % of it, the foot stays flat and put (tilt < 0.5 deg, slip
+    < 5 mm, never off the floor)."""
     shared = {"command_interface": interface, "servo.bandwidth_hz": [bandwidth, bandwidth]}
     mujoco_step(launcher, observer, interface, shared,
                 {"servo.interpolation_period": 1.0 / RATE})

@@ -89,7 +89,7 @@ __all__ = [
 ]
 
 LATERAL_PREFIX = PARAMS_LATERAL_PREFIX
-"""Parameter prefix of the lateral plane (``lateral.robot.m1``..., params.LATERAL_PREFIX)."""
+"""Parameter prefix of the lateral plane (``lateral.robot.m1``...; config.schema's)."""
 
 MAX_AXIS_TILT = math.radians(10.0)
 """A joint's axis may lean this far from horizontal and from its plane's axis."""

@@ -3,8 +3,8 @@
 
 ``command_interface: position | velocity`` with ``servo.lead`` sends the drives' inverse, so
 the controller needs the drives' ``servo.bandwidth_hz`` [ankle, waist] and
-``servo.damping_ratio``. The model is the one ``plants/servo.py`` simulates and the lead
-inverts, per joint (ω = 2π f):
+``servo.damping_ratio``. The model is the one the plant's ``ServoDrive`` (``plants/drives.py``)
+simulates and the lead inverts, per joint (ω = 2π f):
 
 * position: θ̈ = ω² (r(t − τ) + o − θ) − 2ζω θ̇, i.e. θ/r = ω²/(s² + 2ζωs + ω²), with a
   pure delay τ [s] and a constant offset o [rad]: a load L (torque over inertia, rad/s², e.g.

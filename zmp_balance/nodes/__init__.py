@@ -2,6 +2,6 @@
 
 Each module has a ``main()`` (the console script) and runs as ``python -m
 zmp_balance.nodes.<name> --ros-args ...``. Nothing here holds control logic: see
-``zmp_balance.control.supervisor``, ``zmp_balance.plants`` and
-``zmp_balance.control.reference``.
+``zmp_balance.control.controller`` (``BalanceController``), ``zmp_balance.plants`` (``Plant``,
+``PlantMonitor``) and ``zmp_balance.control.reference``.
 """

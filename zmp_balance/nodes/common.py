@@ -4,9 +4,10 @@ Parameters: :func:`read_parameters` takes the node's overrides (``--params-file`
 rejects names no node of this package knows (a typo in a YAML file is an error, not a silent
 default), accepts an integer where a double is declared (``W: 1000`` means 1000.0) and checks
 the other types, and merges them over the SCHEMA defaults. The node validates that flat dict
-with the core ``*Config.from_parameters`` and only then :func:`declare_parameters` declares
-them with descriptors (type, description, range, choices, read-only), so a bad value fails
-with the core's one-line message. :func:`run` turns a ParameterError/LqDesignError into one
+with its parser of :mod:`zmp_balance.config.parse` (``controller_config``, ``plant_config``,
+``setpoint_config``) and only then :func:`declare_parameters` declares them with descriptors
+(type, description, range, choices, read-only), so a bad value fails with the parser's
+one-line message. :func:`run` turns a ParameterError/LqDesignError into one
 ``[FATAL]`` log line and exit status 2, and Ctrl-C (SIGINT) into a quiet exit 0.
 """
 
