@@ -158,8 +158,8 @@ def test_the_largest_mujoco_push_is_recovered_and_a_little_more_is_not():
 
 def test_an_ankle_push_past_the_toe_tips_the_free_foot_but_not_the_bolted_one():
     # 0.3 rad/s on θ̇1: the point masses' ZMP swings to ~0.47 m, past the toe (0.2 m); the
-    # bolted-down point-mass foot does not care, the free MuJoCo foot tips. (The default
-    # push.impulse, 0.2 rad/s, is right at the free foot's limit: docs/mujoco.md.)
+    # bolted-down point-mass foot does not care, the free MuJoCo foot tips. (0.2 rad/s is right
+    # at the free foot's limit, docs/mujoco.md; the default push.impulse, 0.1, is recovered.)
     impulse = (0.3, 0.0)
     bolted = closed_loop(make_plant(plant_config({})), DESIGN, STAND, 4.5,
                          pushes=[Push(0.5, joints=impulse)])
